@@ -1,0 +1,1 @@
+"""Curation: loaders, filters, categories, dedup, pipeline, shards, split."""

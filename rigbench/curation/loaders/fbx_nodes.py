@@ -1,0 +1,64 @@
+"""The FBX node tree shared by the binary and ASCII parsers.
+
+An FBX file, binary or ASCII, is a tree of named records, each with a list
+of typed properties and a list of children. Both parsers produce the same
+``FbxNode`` tree so that the scene reader never knows which encoding it read:
+
+- names of records are as in the file (``Objects``, ``Model``, ``P`` ...);
+- properties are ``int``, ``float``, ``bool``, ``str``, ``bytes`` or 1-D
+  ``np.ndarray`` (typed arrays of binary files and ``*N { a: ... }`` arrays
+  of ASCII 7.x files);
+- object-name strings use the ASCII spelling ``Class::Name`` (binary files
+  store ``Name\\x00\\x01Class``; the binary parser rewrites them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["FbxDocument", "FbxNode"]
+
+
+@dataclass(eq=False)
+class FbxNode:
+    name: str
+    props: list = field(default_factory=list)
+    children: list[FbxNode] = field(default_factory=list)
+
+    def find(self, name: str) -> FbxNode | None:
+        """First direct child called ``name``, or None."""
+        for child in self.children:
+            if child.name == name:
+                return child
+        return None
+
+    def find_all(self, name: str) -> Iterator[FbxNode]:
+        """Direct children called ``name``, in file order."""
+        return (child for child in self.children if child.name == name)
+
+    def array(self, dtype=np.float64) -> np.ndarray:
+        """This record's values as one 1-D array.
+
+        Binary and ASCII 7.x files hold one array property; ASCII 6.x files
+        spell arrays as many scalar properties. Both give the same array.
+        """
+        if len(self.props) == 1 and isinstance(self.props[0], np.ndarray):
+            return self.props[0].astype(dtype, copy=False)
+        if not self.props:
+            return np.zeros(0, dtype)
+        return np.asarray(self.props, dtype=dtype)
+
+    def child_array(self, name: str, dtype=np.float64) -> np.ndarray | None:
+        """``self.find(name).array(dtype)``, or None when there is no such child."""
+        child = self.find(name)
+        return None if child is None else child.array(dtype)
+
+
+@dataclass(eq=False)
+class FbxDocument:
+    version: int  # 7400 for "FBX 7.4", 6100 for "FBX 6.1"
+    binary: bool
+    root: FbxNode  # unnamed; its children are the file's top-level records

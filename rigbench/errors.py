@@ -1,0 +1,81 @@
+"""One error tree for rigbench.
+
+Every error a user can cause (a bad file, a bad flag) is a ``RigbenchError``;
+the CLI turns it into one line on stderr and exit code 1. ``code`` is a
+machine-readable reason that batch commands write to their manifests.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "CorruptFileError",
+    "CyclicHierarchyError",
+    "EmptyAssetError",
+    "InvalidSkeletonError",
+    "LoadError",
+    "NonFiniteError",
+    "RigbenchError",
+    "UnsupportedFeatureError",
+    "UnsupportedFormatError",
+]
+
+
+class RigbenchError(Exception):
+    """Root of every error rigbench raises on purpose."""
+
+    code = "error"
+
+
+class LoadError(RigbenchError):
+    """A file could not be turned into a ``RiggedAsset``.
+
+    The message always starts with the file's path so that one line names
+    the file and the reason.
+    """
+
+    code = "load_error"
+
+    def __init__(self, path: str | Path | None, reason: str) -> None:
+        self.path = None if path is None else str(path)
+        self.reason = reason
+        super().__init__(reason if path is None else f"{path}: {reason}")
+
+
+class UnsupportedFormatError(LoadError):
+    """Unknown extension, or content that is not the format its name says."""
+
+    code = "unsupported_format"
+
+
+class CorruptFileError(LoadError):
+    """Truncated, garbled or internally inconsistent file."""
+
+    code = "corrupt_file"
+
+
+class UnsupportedFeatureError(LoadError):
+    """A valid file that needs something rigbench cannot decode (Draco, meshopt)."""
+
+    code = "unsupported_feature"
+
+
+class EmptyAssetError(LoadError):
+    """A readable file with no skeleton in it."""
+
+    code = "no_skeleton"
+
+
+class InvalidSkeletonError(LoadError):
+    """A skeleton that breaks the record's invariants."""
+
+    code = "invalid_skeleton"
+
+
+class CyclicHierarchyError(InvalidSkeletonError):
+    code = "cyclic_hierarchy"
+
+
+class NonFiniteError(InvalidSkeletonError):
+    code = "non_finite"
