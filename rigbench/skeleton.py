@@ -44,8 +44,9 @@ def topological_order(parents: np.ndarray) -> np.ndarray:
     """Order joints so that every parent comes before its children.
 
     parents: (J,) ints, -1 for roots, any order. Returns (J,) int64 indices:
-    a depth-first preorder from the roots in index order, children in index
-    order, so an already sorted array maps to itself. Raises
+    the identity when every parent already precedes its children (so a
+    valid order is never disturbed), else a depth-first preorder from the
+    roots in index order, children in index order. Raises
     ``CyclicHierarchyError`` if some joints are on a cycle (never reached
     from a root) and ``InvalidSkeletonError`` for out-of-range parents.
     """
@@ -55,6 +56,8 @@ def topological_order(parents: np.ndarray) -> np.ndarray:
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         raise InvalidSkeletonError(None, f"joint {k} has parent {parents[k]} out of range [0, {n})")
+    if (parents < np.arange(n)).all():
+        return np.arange(n, dtype=np.int64)
     children: list[list[int]] = [[] for _ in range(n)]
     roots = []
     for k, p in enumerate(parents.tolist()):

@@ -1,0 +1,92 @@
+"""The ``rigbench`` command line: a thin shell over the library.
+
+Every command is its options plus one library call. User errors (a bad
+file, a bad flag) end in one line on stderr and exit code 1, never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .errors import RigbenchError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="rigbench",
+    help="Curate rigged 3D assets into a skeleton dataset and score predicted skeletons.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _root() -> None:
+    """rigbench: rigged-asset curation and a pinned skeleton benchmark."""
+
+
+@app.command()
+def inspect(
+    file: Annotated[
+        Path | None,
+        typer.Argument(
+            help="A rigged asset: .fbx, .glb/.gltf/.vrm, .usd*, RigNet .obj/_rig.txt "
+            "(default: the embedded sample humanoid)"
+        ),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a tree.")] = False,
+) -> None:
+    """Load FILE and show its bind-pose skeleton and mesh (Y up, metres).
+
+    Example: rigbench inspect character.fbx --json
+    """
+    from .curation.loaders import load
+    from .summary import describe, render_tree
+
+    if file is None:
+        from .sample import sample_path
+
+        file = sample_path()
+    assets = load(file)
+    if as_json:
+        out = [describe(a) for a in assets]
+        typer.echo(json.dumps(out[0] if len(out) == 1 else out))
+    else:
+        for asset in assets:
+            render_tree(asset)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit code."""
+    command = typer.main.get_command(app)
+    try:
+        command.main(args=argv, prog_name="rigbench", standalone_mode=False)
+    except RigbenchError as err:
+        print(f"rigbench: error: {err}", file=sys.stderr)
+        return 1
+    except typer.Exit as err:
+        return err.exit_code
+    except typer.Abort:
+        print("rigbench: aborted", file=sys.stderr)
+        return 1
+    except typer.TyperException as err:  # usage errors: unknown flag, missing argument
+        if type(err).__name__ == "NoArgsIsHelpError":  # typer already printed the help
+            return 0
+        message = err.format_message() if hasattr(err, "format_message") else str(err)
+        print(f"rigbench: error: {message}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("rigbench: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

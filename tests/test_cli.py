@@ -1,0 +1,55 @@
+import json
+
+import pytest
+
+from rigbench.cli import main
+from rigbench.sample import sample_asset
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("RIGBENCH_CACHE", str(tmp_path / "cache"))
+
+
+def test_inspect_json_on_embedded_sample(capsys):
+    assert main(["inspect", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    expected = sample_asset()
+    for key in ("format", "asset_id", "joints", "parents", "names", "n_vertices", "n_faces",
+                "bbox_min", "bbox_max", "normalization", "warnings"):
+        assert key in out
+    assert out["format"] == "rignet"
+    assert len(out["asset_id"]) == 64
+    assert out["names"] == list(expected.skeleton.names)
+    assert out["parents"] == expected.skeleton.parents.tolist()
+    assert out["joints"] == expected.skeleton.joints.tolist()
+    assert out["n_faces"] == len(expected.faces)
+    assert out["normalization"]["scale"] == pytest.approx(max(
+        hi - lo for lo, hi in zip(out["bbox_min"], out["bbox_max"])))
+
+
+def test_inspect_tree(capsys):
+    assert main(["inspect"]) == 0
+    out = capsys.readouterr().out
+    assert "22 joints" in out and "LeftHand_End" in out
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["inspect", "missing.fbx"], "missing.fbx: no such file"),
+        (["inspect", "x.xyz"], "unsupported file type '.xyz'"),
+        (["inspect", "--bogus"], "No such option: --bogus"),
+        (["frobnicate"], "No such command"),
+    ],
+)
+def test_user_errors_are_one_line(capsys, argv, needle):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert needle in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_help_has_example(capsys):
+    assert main(["inspect", "--help"]) == 0
+    assert "Example: rigbench inspect" in capsys.readouterr().out
