@@ -74,9 +74,12 @@ def load(path: str | Path, *, source: str | None = None) -> list[RiggedAsset]:
         raise LoadError(path, f"cannot read: {err.strerror or err}") from err
     if not data:
         raise CorruptFileError(path, "empty file")
-    module = importlib.import_module(f"{__name__}.{module_name}")
     try:
+        module = importlib.import_module(f"{__name__}.{module_name}")
         assets = module.load(path, data, asset_id_of(data))
+    except ImportError as err:
+        # A format library missing from this environment (usd-core, pygltflib).
+        raise LoadError(path, f"the {fmt} loader cannot run here: {err}") from err
     except LoadError as err:
         if err.path is None:  # raised by a pure helper that did not know the file
             raise type(err)(path, err.reason) from err

@@ -1,0 +1,101 @@
+"""Bad input of every format: a typed error and, through the CLI, exit 1 with
+one line on stderr naming the file, within 10 s; never a crash or a hang.
+
+Each case runs the real console entry point in a subprocess, so a native
+crash (a segfault in a format library) fails the test instead of the run.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rigbench
+from rigbench.errors import LoadError
+from tests.conftest import CORPUS
+
+# One file per encoding; small ones, so that every cut stays quick.
+SOURCES = [
+    "ufbx/maya_game_sausage_7500_binary.fbx",
+    "ufbx/maya_game_sausage_6100_binary.fbx",
+    "ufbx/maya_game_sausage_7500_ascii.fbx",
+    "khronos/RiggedSimple.glb",
+    "openusd/testUsdImagingGLUsdSkel__arm.usda",
+    "usd-wg/RiggedSimple.usdz",
+]
+CUTS = 10
+
+
+def cli(path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", "import sys; from rigbench.cli import main; sys.exit(main())", "inspect", str(path)],
+        capture_output=True, text=True, timeout=10,
+    )
+
+
+def make_cases(tmp: Path) -> list[Path]:
+    rng = np.random.default_rng(0)
+    cases = []
+    for rel in SOURCES:
+        data = (CORPUS / rel).read_bytes()
+        name = Path(rel).name
+        for k, cut in enumerate(np.linspace(1, len(data) - 1, CUTS).astype(int)):
+            p = tmp / f"cut{k}_{name}"
+            p.write_bytes(data[:cut])
+            cases.append(p)
+    for ext in (".fbx", ".glb", ".gltf", ".usda", ".usdc", ".usdz", ".vrm"):
+        p = tmp / f"random{ext}"
+        p.write_bytes(rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
+        cases.append(p)
+        p = tmp / f"empty{ext}"
+        p.write_bytes(b"")
+        cases.append(p)
+    # Wrong extension: real files of one format named as another.
+    for rel, ext in (("khronos/RiggedSimple.glb", ".fbx"), ("ufbx/maya_game_sausage_7500_binary.fbx", ".glb"),
+                     ("openusd/testUsdImagingGLUsdSkel__arm.usda", ".gltf"), ("khronos/RiggedSimple.glb", ".usdc")):
+        p = tmp / f"wrong_{Path(rel).stem}{ext}"
+        p.write_bytes((CORPUS / rel).read_bytes())
+        cases.append(p)
+    p = tmp / "texture.png"
+    p.write_bytes(b"\x89PNG\r\n\x1a\n")
+    cases.append(p)
+    return cases
+
+
+def test_bad_inputs_give_one_line_errors(corpus, tmp_path):
+    cases = make_cases(tmp_path)
+    # A truncated file may still be loadable (a cut inside trailing data the
+    # loader never reads); then it must load cleanly, with exit 0.
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(cli, cases))
+    problems = []
+    for path, res in zip(cases, results):
+        if res.returncode == 0:
+            continue
+        lines = res.stderr.strip().splitlines()
+        if res.returncode != 1 or len(lines) != 1 or str(path) not in lines[0] or "Traceback" in res.stderr:
+            problems.append(f"{path.name}: rc={res.returncode} stderr={res.stderr[-300:]!r}")
+    assert not problems, "\n".join(problems)
+    rejected = sum(r.returncode == 1 for r in results)
+    assert rejected >= len(cases) - len(SOURCES) * 2  # nearly every cut must be rejected
+
+
+@pytest.mark.parametrize("name", ["random.fbx", "random.glb", "random.usda", "empty.usdz"])
+def test_bad_inputs_typed_in_process(tmp_path, name):
+    p = tmp_path / name
+    p.write_bytes(b"" if name.startswith("empty") else np.random.default_rng(1).bytes(2048))
+    with pytest.raises(LoadError) as info:
+        rigbench.load(p)
+    assert str(p) in str(info.value)
+
+
+def test_draco_file_rejected_with_reason(corpus):
+    path = corpus / "bad" / "Astronaut_BarbaraTheBee-transformed.glb"
+    res = cli(path)
+    assert res.returncode == 1
+    assert "KHR_draco_mesh_compression" in res.stderr
