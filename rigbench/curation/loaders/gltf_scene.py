@@ -1,0 +1,184 @@
+"""glTF node graph and skins: transforms, joint hierarchy, skin grouping, bind frames.
+
+Pure functions over the parsed JSON lists and numpy arrays; no file access.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...constants import TOL
+from ...errors import CorruptFileError
+
+__all__ = [
+    "bind_frame",
+    "group_skins",
+    "node_name",
+    "node_parents",
+    "quat_matrix",
+    "world_transforms",
+]
+
+
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion (x, y, z, w); renormalised first
+    because exporters round quaternions to float32."""
+    q = np.asarray(q, np.float64)
+    n = float(np.dot(q, q))
+    if n == 0.0:
+        return np.eye(3)
+    x, y, z, w = q * np.sqrt(2.0 / n)
+    return np.array([
+        [1 - y * y - z * z, x * y - z * w, x * z + y * w],
+        [x * y + z * w, 1 - x * x - z * z, y * z - x * w],
+        [x * z - y * w, y * z + x * w, 1 - x * x - y * y],
+    ])
+
+
+def _vector(node: dict, key: str, default: list[float], k: int) -> np.ndarray:
+    value = node.get(key, default)
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise CorruptFileError(None, f"nodes[{k}].{key} is not numeric: {str(value)[:60]}") from err
+    if v.shape != (len(default),) or not np.isfinite(v).all():
+        raise CorruptFileError(None, f"nodes[{k}].{key} is {str(value)[:80]}")
+    return v
+
+
+def local_matrix(node: dict, k: int) -> np.ndarray:
+    """(4, 4) local transform of node ``k``: its ``matrix`` (column-major) or T @ R @ S."""
+    if "matrix" in node:
+        return _vector(node, "matrix", [0.0] * 16, k).reshape(4, 4).T
+    m = np.eye(4)
+    m[:3, :3] = quat_matrix(_vector(node, "rotation", [0, 0, 0, 1], k)) * _vector(node, "scale", [1, 1, 1], k)
+    m[:3, 3] = _vector(node, "translation", [0, 0, 0], k)
+    return m
+
+
+def node_parents(nodes: list) -> np.ndarray:
+    """(N,) int64 parent node of each node (-1 for roots), from ``children``.
+
+    Raises ``CorruptFileError`` for a bad child index, a node with two
+    parents, or a cycle.
+    """
+    n = len(nodes)
+    parents = np.full(n, -1, np.int64)
+    for k, node in enumerate(nodes):
+        if not isinstance(node, dict):
+            raise CorruptFileError(None, f"nodes[{k}] is not an object")
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise CorruptFileError(None, f"nodes[{k}].children is {str(children)[:40]}, not a list")
+        for c in children:
+            if not isinstance(c, int) or isinstance(c, bool) or not 0 <= c < n:
+                raise CorruptFileError(None, f"nodes[{k}] has child {c!r} out of range [0, {n})")
+            if parents[c] != -1 or c == k:
+                raise CorruptFileError(None, f"node {c} has two parents ({parents[c]} and {k})")
+            parents[c] = k
+    return parents
+
+
+def world_transforms(nodes: list, parents: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) world matrices of the nodes in their current (non-animated) pose."""
+    n = len(nodes)
+    children: list[list[int]] = [[] for _ in range(n)]
+    for k, p in enumerate(parents.tolist()):
+        if p >= 0:
+            children[p].append(k)
+    world = np.empty((n, 4, 4))
+    done = np.zeros(n, bool)
+    stack = [k for k in range(n) if parents[k] < 0]
+    while stack:
+        k = stack.pop()
+        local = local_matrix(nodes[k], k)
+        world[k] = local if parents[k] < 0 else world[parents[k]] @ local
+        done[k] = True
+        stack.extend(children[k])
+    if not done.all():
+        raise CorruptFileError(None, f"node hierarchy has a cycle through node {int(np.flatnonzero(~done)[0])}")
+    return world
+
+
+def node_name(nodes: list, k: int) -> str:
+    """The node's name, or ``node_<index>`` for an unnamed node (as the goldens call it)."""
+    name = nodes[k].get("name")
+    return name if isinstance(name, str) and name else f"node_{k}"
+
+
+def nearest_joint_ancestor(k: int, parents: np.ndarray, is_joint: set[int]) -> int:
+    """Nearest proper ancestor of node ``k`` that is in ``is_joint``, or -1."""
+    p = int(parents[k])
+    while p >= 0 and p not in is_joint:
+        p = int(parents[p])
+    return p
+
+
+def group_skins(skin_joints: list[list[int]], skeleton_nodes: list[int | None],
+                parents: np.ndarray) -> list[list[int]]:
+    """Skins that share one skeleton, as lists of skin indices (each sorted, by first skin).
+
+    Two skins share a skeleton when their joint sets overlap, when a joint
+    of one descends from a joint of the other (hair bones under the body's
+    head bone), or when both name the same ``skeleton`` root node.
+    """
+    n_skins = len(skin_joints)
+    owner: dict[int, int] = {}  # joint node -> first skin that lists it
+    root = list(range(n_skins))
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        return a
+
+    def union(a: int, b: int) -> None:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[max(ra, rb)] = min(ra, rb)
+
+    for s, joints in enumerate(skin_joints):
+        for j in joints:
+            union(s, owner.setdefault(j, s))
+    all_joints = set(owner)
+    for j in all_joints:
+        p = nearest_joint_ancestor(j, parents, all_joints)
+        if p >= 0:
+            union(owner[j], owner[p])
+    by_root: dict[int, int] = {}
+    for s, node in enumerate(skeleton_nodes):
+        if node is not None:
+            union(s, by_root.setdefault(node, s))
+    groups: dict[int, list[int]] = {}
+    for s in range(n_skins):
+        groups.setdefault(find(s), []).append(s)
+    return sorted(groups.values())
+
+
+def _coincide(a: np.ndarray, b: np.ndarray, extent: float) -> bool:
+    return bool(np.abs(a - b).max() <= TOL.pose_match * extent) if len(a) else True
+
+
+def bind_frame(bind_local: np.ndarray, current: np.ndarray, mesh_world: np.ndarray | None) -> tuple[np.ndarray, str]:
+    """(4, 4) matrix placing a skin's mesh-data frame in the scene, and why.
+
+    bind_local: (J, 3) joint positions from inv(IBM), in the mesh-data frame.
+    current:    (J, 3) the same joints' world positions in the scene's pose.
+    mesh_world: (4, 4) world matrix of the mesh node using the skin, or None.
+
+    The mesh node's world transform is used unless it is not the identity
+    and the joints coincide with the current pose without it but not with
+    it: then the IBMs were written in scene space (the glTF spec ignores the
+    mesh node's transform for skinned meshes) and the frame is the identity.
+    The current pose never defines the frame otherwise: most files are posed.
+    """
+    if mesh_world is None:
+        return np.eye(4), "no mesh node uses it: inverse bind matrices taken as scene space"
+    if np.abs(mesh_world - np.eye(4)).max() <= TOL.identity:
+        return np.eye(4), "mesh node transform is the identity"
+    with_it = bind_local @ mesh_world[:3, :3].T + mesh_world[:3, 3]
+    extent = float(np.ptp(current, axis=0).max()) if len(current) else 0.0
+    extent = extent if extent > 0 else 1.0
+    if _coincide(bind_local, current, extent) and not _coincide(with_it, current, extent):
+        return np.eye(4), "mesh node transform ignored: bind joints already match the scene pose without it"
+    return mesh_world, "placed by the mesh node's world transform"
