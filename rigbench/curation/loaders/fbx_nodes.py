@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FbxDocument", "FbxNode"]
+__all__ = ["FbxDocument", "FbxNode", "LazyArray", "LazyFbxNode"]
 
 
 @dataclass(eq=False)
@@ -55,6 +55,46 @@ class FbxNode:
         """``self.find(name).array(dtype)``, or None when there is no such child."""
         child = self.find(name)
         return None if child is None else child.array(dtype)
+
+
+class LazyArray:
+    """An array property whose decoding waits for its first use.
+
+    Parsers store one of these in a ``LazyFbxNode``'s props instead of the
+    array: most of a file's array bytes are animation curves that a skeleton
+    reader never looks at, and inflating them is most of the parse time.
+    ``decode()`` returns the 1-D array and may raise ``CorruptFileError``.
+    """
+
+    __slots__ = ("_args", "_fn")
+
+    def __init__(self, fn, *args) -> None:
+        self._fn = fn
+        self._args = args
+
+    def decode(self) -> np.ndarray:
+        return self._fn(*self._args)
+
+
+class LazyFbxNode(FbxNode):
+    """An ``FbxNode`` whose ``LazyArray`` props are decoded on first read.
+
+    Reading ``props`` replaces every ``LazyArray`` by its array, so callers
+    only ever see the types the module docstring lists.
+    """
+
+    @property
+    def props(self) -> list:
+        props = self.__dict__["props"]
+        if self.__dict__.get("_lazy", False):
+            props[:] = [p.decode() if isinstance(p, LazyArray) else p for p in props]
+            self.__dict__["_lazy"] = False
+        return props
+
+    @props.setter
+    def props(self, value: list) -> None:
+        self.__dict__["props"] = value
+        self.__dict__["_lazy"] = any(isinstance(p, LazyArray) for p in value)
 
 
 @dataclass(eq=False)
