@@ -1,0 +1,82 @@
+"""The Arrow schemas of rigbench's files, declared once.
+
+Writers, readers and tests import these; nothing else spells a column.
+
+Shard rows (``OUT/shards/*.parquet``, ``OUT/splits/{split}-*.parquet``) hold
+coordinates in the **normalized frame** (mesh bbox centred, longest side 1:
+the frame of models and metrics); ``center`` and ``scale`` map them back to
+the canonical frame (Y up, metres): ``x_m = x * scale + center``.
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+__all__ = [
+    "MANIFEST_SCHEMA",
+    "SCHEMA_VERSION",
+    "SHARD_SCHEMA",
+    "SPLIT_SCHEMA",
+    "STATUSES",
+]
+
+SCHEMA_VERSION = 1
+
+_XYZ32 = pa.list_(pa.float32(), 3)
+_TRI32 = pa.list_(pa.int32(), 3)
+
+SHARD_SCHEMA = pa.schema(
+    [
+        pa.field("asset_id", pa.string(), nullable=False),  # sha256 hex of the source bytes
+        pa.field("source", pa.string(), nullable=False),  # path relative to the raw root
+        pa.field("format", pa.string(), nullable=False),  # fbx | gltf | usd | rignet
+        pa.field("category", pa.string(), nullable=False),  # humanoid | tetrapod | ... | other
+        pa.field("category_confidence", pa.float32()),  # 1.0 when given by a mapping file
+        pa.field("category_source", pa.string()),  # "mapping" | "inferred"
+        pa.field("group_id", pa.string(), nullable=False),  # near-duplicate group
+        pa.field("n_joints", pa.int32(), nullable=False),
+        pa.field("joints", pa.list_(_XYZ32), nullable=False),  # (J, 3) normalized frame
+        pa.field("parents", pa.list_(pa.int32()), nullable=False),  # (J,), -1 root, parents[k] < k
+        pa.field("names", pa.list_(pa.string()), nullable=False),  # (J,)
+        pa.field("labels", pa.list_(pa.string())),  # (J,) semantic class, null until labelled
+        pa.field("groups", pa.list_(pa.string())),  # (J,) semantic group, null until labelled
+        pa.field("vertices", pa.list_(_XYZ32), nullable=False),  # (V, 3) normalized frame
+        pa.field("faces", pa.list_(_TRI32), nullable=False),  # (F, 3)
+        pa.field("skin_vertex", pa.list_(pa.int32())),  # sparse skin: (N,) vertex index
+        pa.field("skin_joint", pa.list_(pa.int32())),  # (N,) joint index
+        pa.field("skin_weight", pa.list_(pa.float32())),  # (N,) weight
+        pa.field("center", pa.list_(pa.float64(), 3), nullable=False),  # normalization
+        pa.field("scale", pa.float64(), nullable=False),  # longest bbox side, metres
+        pa.field("points", pa.list_(_XYZ32), nullable=False),  # (8192, 3) surface samples
+        pa.field("normals", pa.list_(_XYZ32), nullable=False),  # (8192, 3) unit normals
+        pa.field("n_trees", pa.int32(), nullable=False),
+        pa.field("flags", pa.list_(pa.string())),  # reported, non-rejecting findings (codes)
+        pa.field("warnings", pa.list_(pa.string())),  # loader decisions
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
+
+# Split shards: the shard columns plus the split the row belongs to.
+SPLIT_SCHEMA = SHARD_SCHEMA.append(pa.field("split", pa.string(), nullable=False))
+
+# What happened to each input file of a curation run.
+STATUSES = ("accepted", "rejected", "duplicate", "failed", "not_an_asset")
+
+MANIFEST_SCHEMA = pa.schema(
+    [
+        pa.field("path", pa.string(), nullable=False),  # relative to the raw root
+        pa.field("asset_id", pa.string()),  # null when the file could not be read
+        pa.field("format", pa.string()),
+        pa.field("status", pa.string(), nullable=False),  # one of STATUSES
+        pa.field("reason", pa.string()),  # machine-readable reason code
+        pa.field("detail", pa.string()),  # one human line
+        pa.field("category", pa.string()),
+        pa.field("n_joints", pa.int32()),
+        pa.field("n_vertices", pa.int32()),
+        pa.field("group_id", pa.string()),
+        pa.field("duplicate_of", pa.string()),  # path of the kept copy
+        pa.field("load_s", pa.float64()),
+        pa.field("total_s", pa.float64()),
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
