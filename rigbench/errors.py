@@ -12,13 +12,19 @@ from pathlib import Path
 __all__ = [
     "CorruptFileError",
     "CyclicHierarchyError",
+    "DegenerateMeshError",
     "EmptyAssetError",
     "InvalidSkeletonError",
     "LoadError",
+    "MalformedSequenceError",
     "NonFiniteError",
     "RigbenchError",
+    "SequenceTooLongError",
+    "SplitError",
+    "TokenizationError",
     "UnsupportedFeatureError",
     "UnsupportedFormatError",
+    "WriteError",
 ]
 
 
@@ -79,3 +85,47 @@ class CyclicHierarchyError(InvalidSkeletonError):
 
 class NonFiniteError(InvalidSkeletonError):
     code = "non_finite"
+
+
+class WriteError(RigbenchError):
+    """A file could not be written (missing or read-only directory, bad pose, disk full).
+
+    The message starts with the target path, as ``LoadError``'s does.
+    """
+
+    code = "write_error"
+
+    def __init__(self, path: str | Path | None, reason: str) -> None:
+        self.path = None if path is None else str(path)
+        self.reason = reason
+        super().__init__(reason if path is None else f"{path}: {reason}")
+
+
+class TokenizationError(RigbenchError):
+    """A skeleton or label set that a tokenizer cannot encode (unknown label, out-of-range joint)."""
+
+    code = "tokenization_error"
+
+
+class SequenceTooLongError(TokenizationError):
+    """A skeleton with more joints than the scheme can index (parent-index: bins - 1)."""
+
+    code = "sequence_too_long"
+
+
+class MalformedSequenceError(TokenizationError):
+    """A token sequence that is not a sentence of the scheme (bad length, unknown or misplaced ids)."""
+
+    code = "malformed_sequence"
+
+
+class SplitError(RigbenchError):
+    """A split that cannot be made: bad --test/--val/--bins/--by, a missing or half-written dataset."""
+
+    code = "split_error"
+
+
+class DegenerateMeshError(RigbenchError):
+    """A mesh with no triangle area to sample (no faces, or all of zero area)."""
+
+    code = "degenerate_mesh"
