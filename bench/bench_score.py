@@ -1,6 +1,6 @@
 """Scoring benchmark: the full metric suite on a test set of the paper's size.
 
-Usage: python bench/bench_score.py [--assets 1491] [--protocol rignet|exact|both] [--seed 0]
+Usage: python bench/bench_score.py [--assets 1491] [--protocol rignet|exact|both] [--seed 0] [--end-to-end]
 
 Builds ``--assets`` synthetic ground-truth skeletons (random trees of 50-150
 joints, bones 0.01-0.12 long, inside the normalized box) and for each a
@@ -9,6 +9,11 @@ of its leaves dropped and a few extra joints added), then times
 ``score_pair`` over all pairs at taus 0.01 / 0.02 / 0.05. Generation is not
 timed. BLAS is pinned to one thread, so the figure is for one core; the CPU
 time printed beside the wall time shows how much a busy machine inflated it.
+
+``--end-to-end`` also writes the pairs as a curated dataset (test split
+shards) and a folder of rigbench JSON predictions in a temporary folder and
+times what ``rigbench score`` does: read the predictions, read the ground
+truth, score every asset, and summarise with 1,000 bootstrap resamples.
 """
 
 from __future__ import annotations
@@ -57,11 +62,65 @@ def prediction(rng: np.random.Generator, joints: np.ndarray, parents: np.ndarray
     return np.clip(pj, -0.5, 0.5), pp
 
 
+def end_to_end(pairs, taus) -> None:
+    """Time rigbench score's stages on ``pairs`` written to disk (rignet protocol)."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from rigbench.benchmark.aggregate import summarize
+    from rigbench.benchmark.predictions import read_predictions
+    from rigbench.benchmark.scoring import read_ground_truth, results_meta, score_predictions
+    from rigbench.schema import SPLIT_SCHEMA
+
+    box = [[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+    with tempfile.TemporaryDirectory() as tmp:
+        root, preds = Path(tmp) / "gt", Path(tmp) / "preds"
+        (root / "splits").mkdir(parents=True)
+        preds.mkdir()
+        rows = []
+        for i, (pj, pp, gj, gp) in enumerate(pairs):
+            aid = f"{i:064x}"
+            rows.append({"asset_id": aid, "source": aid, "format": "fbx", "category": "humanoid", "group_id": aid,
+                         "n_joints": len(gj), "joints": gj.tolist(), "parents": gp.tolist(),
+                         "names": [str(k) for k in range(len(gj))], "vertices": box, "faces": [[0, 1, 2]],
+                         "center": [0.0, 0.0, 0.0], "scale": 1.0, "points": box, "normals": box, "n_trees": 1,
+                         "split": "test"})
+            (preds / f"{aid}.json").write_text(json.dumps({"joints": pj.tolist(), "parents": pp.tolist()}))
+        pq.write_table(pa.Table.from_pylist(rows, schema=SPLIT_SCHEMA), root / "splits" / "test-00000.parquet")
+        index = {"schema_version": 1, "kind": "curated", "files": []}
+        (root / "index.json").write_text(json.dumps(index))
+        (root / "splits" / "index.json").write_text(json.dumps(index | {"kind": "split"}))
+        t, c = [], []
+
+        def mark() -> None:
+            t.append(time.perf_counter())
+            c.append(time.process_time())
+
+        mark()
+        p = read_predictions(preds)
+        mark()
+        gt = read_ground_truth(root)
+        mark()
+        table = score_predictions(gt, p, taus=taus)
+        mark()
+        summarize(table, results_meta(table), n_boot=1000)
+        mark()
+    stages = ("read predictions", "read ground truth", "score", "summarize (1000 bootstraps)")
+    shown = ", ".join(f"{name} {b - a:.2f} s ({d - e:.2f} s CPU)"
+                      for name, a, b, e, d in zip(stages, t, t[1:], c, c[1:]))
+    print(f"end-to-end: {t[-1] - t[0]:.2f} s, {c[-1] - c[0]:.2f} s CPU ({shown})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--assets", type=int, default=1491)
     ap.add_argument("--protocol", choices=["rignet", "exact", "both"], default="both")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--end-to-end", action="store_true", help="also time rigbench score's file-to-summary path")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     pairs = []
@@ -82,6 +141,8 @@ def main() -> None:
         )
         print(f"{protocol:>6}: {dt:.2f} s total ({cpu:.2f} s CPU), {len(pairs) / dt:.0f} assets/s")
         print(f"        means at tau 0.01: {shown}")
+    if args.end_to_end:
+        end_to_end(pairs, taus)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """rigbench: rigged-asset curation, skeleton tokenization and a pinned skeleton benchmark."""
 
 from .curation.loaders import load, loaders
+from .curation.writers import save
 from .errors import RigbenchError
 from .skeleton import Normalization, RiggedAsset, Skeleton, SkinWeights
 
@@ -12,5 +13,6 @@ __all__ = [
     "SkinWeights",
     "load",
     "loaders",
+    "save",
 ]
 __version__ = "0.1.0"

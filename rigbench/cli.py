@@ -33,7 +33,15 @@ def _root() -> None:
 # One module per command under rigbench/commands/, each with register(app).
 # Add a line here for a new command; keep the list sorted.
 COMMAND_MODULES = (
+    "baseline",
+    "curate",
+    "export",
     "inspect",
+    "leaderboard",
+    "score",
+    "split",
+    "synth",
+    "train",  # train + predict (rigbench.models; needs the train extra)
 )
 for _name in COMMAND_MODULES:
     importlib.import_module(f"{__package__}.commands.{_name}").register(app)

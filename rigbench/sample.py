@@ -1,93 +1,108 @@
-"""The embedded default sample: a small rigged humanoid made by code.
+"""The embedded default sample: 24 procedural rigged assets across formats and categories.
 
-It ships as code rather than as files, so the package carries no third-party
-asset; ``sample_path()`` writes it once as a RigNet pair and returns the path,
-so that commands run on it through the same loaders as on any user file.
+It ships as code (the seeded generator of ``curation.synth``) rather than as
+files, so the package carries no third-party asset. On first use it is
+written once under the cache folder (``$RIGBENCH_CACHE`` or
+``~/.cache/rigbench``) with its ``synth_manifest.parquet``, so commands run
+on it through the same loaders as on any user file:
+
+- ``sample_dir()``: the folder of all 24 (every category; GLB, FBX, USD and
+  RigNet; some posed; three with a defect curation must reject:
+  ``terminal_outside_mesh``, ``multiple_roots``, ``too_few_joints``);
+- ``sample_path()``: one clean humanoid RigNet file in it (``rigbench inspect``'s default);
+- ``sample_asset()``: that file's asset as generated (bind pose, labels set).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
-import numpy as np
+from .skeleton import RiggedAsset
 
-from .skeleton import RiggedAsset, Skeleton, SkinWeights
+__all__ = ["SAMPLE_PLAN", "sample_asset", "sample_assets", "sample_dir", "sample_path"]
 
-__all__ = ["sample_asset", "sample_path"]
-
-# name, parent, position (metres, Y up, facing +Z): a 1.7 m humanoid.
-_JOINTS = [
-    ("Hips", -1, (0.0, 0.95, 0.0)),
-    ("Spine", 0, (0.0, 1.10, 0.0)),
-    ("Chest", 1, (0.0, 1.28, 0.0)),
-    ("Neck", 2, (0.0, 1.48, 0.0)),
-    ("Head", 3, (0.0, 1.58, 0.0)),
-    ("HeadTop_End", 4, (0.0, 1.72, 0.0)),
-    ("LeftUpperArm", 2, (0.18, 1.42, 0.0)),
-    ("LeftLowerArm", 6, (0.45, 1.42, 0.0)),
-    ("LeftHand", 7, (0.70, 1.42, 0.0)),
-    ("LeftHand_End", 8, (0.80, 1.42, 0.0)),
-    ("RightUpperArm", 2, (-0.18, 1.42, 0.0)),
-    ("RightLowerArm", 10, (-0.45, 1.42, 0.0)),
-    ("RightHand", 11, (-0.70, 1.42, 0.0)),
-    ("RightHand_End", 12, (-0.80, 1.42, 0.0)),
-    ("LeftUpLeg", 0, (0.10, 0.90, 0.0)),
-    ("LeftLeg", 14, (0.10, 0.50, 0.0)),
-    ("LeftFoot", 15, (0.10, 0.08, 0.0)),
-    ("LeftToe_End", 16, (0.10, 0.02, 0.15)),
-    ("RightUpLeg", 0, (-0.10, 0.90, 0.0)),
-    ("RightLeg", 18, (-0.10, 0.50, 0.0)),
-    ("RightFoot", 19, (-0.10, 0.08, 0.0)),
-    ("RightToe_End", 20, (-0.10, 0.02, 0.15)),
-]
-
-# A unit box's corners and its 12 outward-facing triangles.
-_CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
-_BOX_FACES = np.array(
-    [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-     [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+_SEED = 2026
+# (category, joint-count band 0/1/2, format, posed, defect), one row per asset.
+SAMPLE_PLAN: tuple[tuple[str, int, str, bool, str | None], ...] = (
+    ("humanoid", 0, "rignet", False, None),  # sample_path()
+    ("humanoid", 1, "glb", True, None),
+    ("humanoid", 2, "fbx", True, None),
+    ("humanoid", 1, "usd", False, None),
+    ("tetrapod", 0, "glb", True, None),
+    ("tetrapod", 1, "fbx", False, None),
+    ("tetrapod", 2, "usd", True, None),
+    ("bird", 0, "rignet", False, None),
+    ("bird", 1, "glb", True, None),
+    ("bird", 1, "fbx", False, None),
+    ("aquatic", 0, "usd", True, None),
+    ("aquatic", 1, "rignet", False, None),
+    ("aquatic", 1, "glb", False, None),
+    ("weapon", 0, "fbx", True, None),
+    ("weapon", 1, "usd", False, None),
+    ("weapon", 0, "rignet", False, None),
+    ("vehicle", 0, "glb", False, None),
+    ("vehicle", 1, "fbx", True, None),
+    ("vehicle", 0, "usd", False, None),
+    ("other", 0, "rignet", False, None),
+    ("other", 1, "glb", True, None),
+    ("humanoid", 0, "fbx", False, "terminal_outside_mesh"),
+    ("tetrapod", 0, "rignet", False, "multiple_roots"),
+    ("other", 0, "glb", False, "too_few_joints"),
 )
 
 
+def _root(cache: str | Path | None) -> Path:
+    base = Path(cache or os.environ.get("RIGBENCH_CACHE") or Path.home() / ".cache" / "rigbench")
+    # Keyed by the generator's source, so a changed generator never reuses a stale sample.
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    for module in sorted((Path(__file__).parent / "curation").glob("synth*.py")):
+        digest.update(module.read_bytes())
+    return base / f"sample-{digest.hexdigest()[:12]}"
+
+
+def sample_assets() -> list:
+    """The 24 ``SynthAsset``s of the sample, in ``SAMPLE_PLAN`` order."""
+    from .curation.synth import synthesize
+
+    return [synthesize(i, _SEED, cat, band=band, defect=defect, posed=posed)
+            for i, (cat, band, _, posed, defect) in enumerate(SAMPLE_PLAN)]
+
+
 def sample_asset() -> RiggedAsset:
-    """The sample humanoid: 22 joints, one box per bone, rigidly skinned."""
-    names = [n for n, _, _ in _JOINTS]
-    parents = np.array([p for _, p, _ in _JOINTS], np.int32)
-    joints = np.array([xyz for _, _, xyz in _JOINTS], float)
-    verts, faces, vid, jid = [], [], [], []
-    for child in range(1, len(joints)):
-        parent = parents[child]
-        a, b = joints[parent], joints[child]
-        # An axis-aligned box around the bone, 6 cm thick, owned by the parent.
-        lo = np.minimum(a, b) - 0.03
-        hi = np.maximum(a, b) + 0.03
-        base = len(verts) * 8
-        verts.append(lo + _CORNERS * (hi - lo))
-        faces.append(_BOX_FACES + base)
-        vid.append(np.arange(base, base + 8))
-        jid.append(np.full(8, parent))
-    return RiggedAsset(
-        asset_id="sample",
-        source="<embedded sample>",
-        format="rignet",
-        vertices=np.concatenate(verts),
-        faces=np.concatenate(faces),
-        skeleton=Skeleton(joints, parents, tuple(names)),
-        skin=SkinWeights(np.concatenate(vid), np.concatenate(jid), np.ones(8 * len(vid))),
-        category="humanoid",
-    )
+    """The asset in ``sample_path()``: a clean bind-pose humanoid with semantic labels."""
+    from .curation.synth import synthesize
+
+    cat, band, _, posed, defect = SAMPLE_PLAN[0]
+    return synthesize(0, _SEED, cat, band=band, defect=defect, posed=posed).asset
+
+
+def sample_dir(cache: str | Path | None = None) -> Path:
+    """The sample folder (written on first use under ``cache``); holds ``synth_manifest.parquet``."""
+    from .curation.synth_write import MANIFEST_NAME, write_asset, write_manifest
+
+    root = _root(cache)
+    if (root / MANIFEST_NAME).is_file():
+        return root
+    root.parent.mkdir(parents=True, exist_ok=True)
+    # Written beside and renamed, so a concurrent or interrupted first use never leaves half a sample.
+    tmp = Path(tempfile.mkdtemp(prefix=".sample-", dir=root.parent))
+    try:
+        rows = [write_asset(s, tmp, plan[2]) for s, plan in zip(sample_assets(), SAMPLE_PLAN)]
+        write_manifest(rows, tmp)
+        try:
+            os.replace(tmp, root)
+        except OSError:  # another process finished first
+            if not (root / MANIFEST_NAME).is_file():
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return root
 
 
 def sample_path(cache: str | Path | None = None) -> Path:
-    """Path of the sample's ``.obj`` (written on first use under ``cache``).
-
-    ``cache`` defaults to ``$RIGBENCH_CACHE`` or ``~/.cache/rigbench``.
-    """
-    from .curation.loaders.rignet import save_rignet
-
-    root = Path(cache or os.environ.get("RIGBENCH_CACHE") or Path.home() / ".cache" / "rigbench")
-    obj = root / "sample" / "sample_humanoid.obj"
-    if not (obj.is_file() and obj.with_name("sample_humanoid_rig.txt").is_file()):
-        save_rignet(sample_asset(), obj)
-    return obj
+    """Path of the sample humanoid's ``.obj`` (a RigNet pair; the sample is written on first use)."""
+    return sample_dir(cache) / f"{SAMPLE_PLAN[0][0]}_{_SEED}_{0:06d}.obj"

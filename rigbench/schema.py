@@ -13,11 +13,15 @@ from __future__ import annotations
 import pyarrow as pa
 
 __all__ = [
+    "ASSIGNMENT_SCHEMA",
     "MANIFEST_SCHEMA",
+    "RESULTS_SCHEMA",
     "SCHEMA_VERSION",
     "SHARD_SCHEMA",
     "SPLIT_SCHEMA",
     "STATUSES",
+    "SYNTH_MANIFEST_SCHEMA",
+    "results_schema",
 ]
 
 SCHEMA_VERSION = 1
@@ -59,6 +63,19 @@ SHARD_SCHEMA = pa.schema(
 # Split shards: the shard columns plus the split the row belongs to.
 SPLIT_SCHEMA = SHARD_SCHEMA.append(pa.field("split", pa.string(), nullable=False))
 
+# ``OUT/splits/split.parquet``: which split each accepted asset is in.
+ASSIGNMENT_SCHEMA = pa.schema(
+    [
+        pa.field("asset_id", pa.string(), nullable=False),
+        pa.field("split", pa.string(), nullable=False),  # train | val | test
+        # the stratum the asset's group was drawn in (its home stratum), e.g. "humanoid/5-49";
+        # small strata pooled: "bird/*", "*"; "all" without --stratify
+        pa.field("stratum", pa.string(), nullable=False),
+        pa.field("group_id", pa.string(), nullable=False),  # near-duplicate group (never straddles splits)
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
+
 # What happened to each input file of a curation run.
 STATUSES = ("accepted", "rejected", "duplicate", "failed", "not_an_asset")
 
@@ -77,6 +94,64 @@ MANIFEST_SCHEMA = pa.schema(
         pa.field("duplicate_of", pa.string()),  # path of the kept copy
         pa.field("load_s", pa.float64()),
         pa.field("total_s", pa.float64()),
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
+
+
+# Per-asset scores of one method (``rigbench score --out``). The per-tau
+# metrics add one float64 column per tau, named ``{metric}@{tau:g}`` (e.g.
+# ``f1@0.01``), between ``detail`` and ``cd_j2j``: see ``results_schema``.
+# Predicted skeletons are kept (normalized frame) so that leaderboards can
+# render them. Metadata ``rigbench_results`` holds a JSON object: method,
+# protocol, taus, split, frame, gt, predictions.
+RESULTS_SCHEMA = pa.schema(
+    [
+        pa.field("asset_id", pa.string(), nullable=False),
+        pa.field("category", pa.string(), nullable=False),
+        pa.field("joint_bin", pa.string(), nullable=False),  # "5-49", "50-149", "150+" (split's labels)
+        pa.field("format", pa.string(), nullable=False),
+        pa.field("n_joints", pa.int32(), nullable=False),  # ground truth
+        pa.field("n_pred_joints", pa.int32()),  # null on failure
+        pa.field("ok", pa.bool_(), nullable=False),  # False: a failure, scored as one
+        pa.field("failure", pa.string()),  # reason code, null when ok
+        pa.field("detail", pa.string()),  # one human line
+        pa.field("cd_j2j", pa.float64(), nullable=False),
+        pa.field("cd_j2b", pa.float64(), nullable=False),
+        pa.field("cd_b2b", pa.float64(), nullable=False),
+        pa.field("pred_joints", pa.list_(_XYZ32)),  # (P, 3) normalized frame, null on failure
+        pa.field("pred_parents", pa.list_(pa.int32())),  # (P,)
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
+
+
+def results_schema(per_tau_metrics: tuple[str, ...], taus: tuple[float, ...]) -> pa.Schema:
+    """RESULTS_SCHEMA with one ``{metric}@{tau:g}`` float64 column per metric and tau."""
+    schema = RESULTS_SCHEMA
+    at = schema.get_field_index("cd_j2j")
+    for name in reversed([f"{m}@{t:g}" for m in per_tau_metrics for t in taus]):
+        schema = schema.insert(at, pa.field(name, pa.float64(), nullable=False))
+    return schema
+
+
+# The sidecar of ``rigbench synth OUT``: one row per generated file, with the
+# ground truth no file carries (category, per-joint labels, injected defect).
+SYNTH_MANIFEST_SCHEMA = pa.schema(
+    [
+        pa.field("file", pa.string(), nullable=False),  # relative to OUT (the .obj of a RigNet pair)
+        pa.field("asset_id", pa.string(), nullable=False),  # as rigbench.load computes it
+        pa.field("name", pa.string(), nullable=False),
+        pa.field("category", pa.string(), nullable=False),
+        pa.field("format", pa.string(), nullable=False),  # loader format: gltf | fbx | usd | rignet
+        pa.field("n_joints", pa.int32(), nullable=False),
+        pa.field("n_vertices", pa.int32(), nullable=False),
+        pa.field("n_faces", pa.int32(), nullable=False),
+        pa.field("band", pa.string(), nullable=False),  # "5-49" | "50-149" | "150+" | "<5"
+        pa.field("defect", pa.string()),  # injected defect, null when clean
+        pa.field("expected_reason", pa.string()),  # the reason code curation must give, null: accept
+        pa.field("posed", pa.bool_(), nullable=False),  # the file's current pose is not the bind pose
+        pa.field("labels", pa.list_(pa.string()), nullable=False),  # (J,) semantic class per joint
     ],
     metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
 )

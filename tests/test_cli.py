@@ -31,7 +31,8 @@ def test_inspect_json_on_embedded_sample(capsys):
 def test_inspect_tree(capsys):
     assert main(["inspect"]) == 0
     out = capsys.readouterr().out
-    assert "22 joints" in out and "LeftHand_End" in out
+    expected = sample_asset().skeleton
+    assert f"{expected.n_joints} joints" in out and expected.names[-1] in out
 
 
 @pytest.mark.parametrize(

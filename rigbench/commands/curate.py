@@ -1,0 +1,75 @@
+"""``rigbench curate RAW OUT``: raw rigged files -> sharded dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register"]
+
+
+def curate(
+    raw: Annotated[Path, typer.Argument(help="Folder of raw rigged files (walked recursively).")],
+    out: Annotated[Path, typer.Argument(help="Dataset folder to write; an earlier run there is resumed.")],
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).", min=1)] = None,
+    timeout: Annotated[float, typer.Option(help="Seconds per file before its worker is killed (0: none).",
+                                           min=0)] = 120.0,
+    min_joints: Annotated[int, typer.Option(help="Reject skeletons with fewer joints.", min=1)] = 5,
+    categories: Annotated[Path | None, typer.Option(help="CSV/Parquet mapping path or asset id -> category "
+                                                         "(default: infer from the skeleton).")] = None,
+    points: Annotated[int, typer.Option(help="Surface points (with normals) sampled per asset.", min=1)] = 8192,
+    executor: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+    ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")]
+    = None,
+    shard_size: Annotated[str, typer.Option(help="Target shard size (uncompressed), e.g. 256MB.")] = "256MB",
+    memory_limit: Annotated[str | None, typer.Option(help="Address-space cap per worker, e.g. 8GB "
+                                                          "(a file over it is recorded as out_of_memory).")] = None,
+) -> None:
+    """Discover, load (crash-isolated), filter, categorise, sample and shard every file under RAW.
+
+    Writes OUT/shards/*.parquet, OUT/manifest.parquet (every file, with its reason), OUT/report.md|html
+    and OUT/index.json (last). Rerunning resumes: finished files are skipped by content hash.
+
+    Example: rigbench curate raw/ out/ --workers 8 --min-joints 5
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from ..curation.pipeline import CurateConfig
+    from ..curation.pipeline import curate as run
+    from ..curation.shards import parse_size
+    from ..curation.work import WorkConfig
+    from ..errors import RigbenchError
+
+    if executor not in ("local", "ray"):
+        raise RigbenchError(f"--executor must be local or ray, got {executor!r}")
+    try:
+        shard_bytes = parse_size(shard_size)
+        mem = parse_size(memory_limit) if memory_limit else None
+    except ValueError as err:
+        raise RigbenchError(str(err)) from err
+    config = CurateConfig(work=WorkConfig(min_joints=min_joints, points=points), workers=workers,
+                          timeout=timeout or None, executor=executor, ray_address=ray_address,
+                          shard_bytes=shard_bytes, categories=categories, memory_limit=mem)
+    columns = (TextColumn("curate"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[rate]} files/s"), TimeRemainingColumn())
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task("curate", total=None, rate="-")
+        state = {"t0": None, "base": 0}
+
+        def progress(done: int, total: int, path: str) -> None:
+            import time
+
+            if state["t0"] is None:  # the rate counts files processed by this run, not cache hits
+                state["t0"], state["base"] = time.perf_counter(), done
+            elapsed = time.perf_counter() - state["t0"]
+            rate = (done - state["base"]) / elapsed if elapsed > 0 else 0.0
+            bar.update(task, completed=done, total=total, rate=f"{rate:.1f}")
+
+        summary = run(raw, out, config, progress=progress)
+    typer.echo(summary.line())
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(curate)

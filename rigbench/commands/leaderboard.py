@@ -1,0 +1,35 @@
+"""``rigbench leaderboard RESULTS... --out DIR``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register"]
+
+
+def leaderboard(
+    results: Annotated[list[Path], typer.Argument(help="Results Parquet files from `rigbench score`")],
+    out: Annotated[Path, typer.Option("--out", help="Folder for leaderboard.md, index.html and images")],
+    gt: Annotated[Path | None, typer.Option(help="Curated dataset for the gallery (default: the one scored)")] = None,
+    bootstrap: Annotated[int, typer.Option(help="Bootstrap resamples for the 95% CIs")] = 1000,
+    seed: Annotated[int, typer.Option(help="Bootstrap seed")] = 0,
+    gallery: Annotated[bool, typer.Option(help="Render each method's best and worst assets")] = True,
+) -> None:
+    """Rank methods by F1 then CD-J2J; write a Markdown table and a self-contained HTML page.
+
+    Example: rigbench leaderboard results/*.parquet --out board/
+    """
+    from ..benchmark.leaderboard import build_leaderboard
+
+    report = build_leaderboard(results, out, gt=gt, n_boot=bootstrap, seed=seed, gallery=gallery)
+    typer.echo(
+        f"ranked {len(report.methods)} methods; wrote {report.markdown} and {report.html}"
+        f" ({report.n_images} images; renderer: {report.renderer})"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(leaderboard)

@@ -1,0 +1,163 @@
+"""Asset categories: a user's mapping file, or inference from names and skeleton shape.
+
+DESIGN §Categories: humanoid, tetrapod, bird, aquatic, weapon, vehicle,
+other. ``load_mapping`` reads a CSV or Parquet file mapping a path or asset
+id to a category; ``infer_category`` guesses one from the joint names
+(``rigbench.tokenization.names``: the alias tables and keyword words) and
+the skeleton's shape (``rigbench.tokenization.structure.body_plan``), with a
+confidence in [0, 1]. Deterministic: the same skeleton always gives the
+same answer.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from ..errors import RigbenchError
+from ..skeleton import Skeleton
+
+__all__ = ["CATEGORIES", "infer_category", "load_mapping"]
+
+CATEGORIES = ("humanoid", "tetrapod", "bird", "aquatic", "weapon", "vehicle", "other")
+
+
+def load_mapping(path: str | Path) -> dict[str, str]:
+    """{path or asset id: category} from a CSV (header row) or Parquet file.
+
+    Columns: ``path`` or ``asset_id`` (either or both), and ``category``.
+    Unknown category values, a missing column or an unreadable file raise a
+    one-line ``RigbenchError`` naming the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RigbenchError(f"{path}: category mapping file not found")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+            columns = {name: [None if v is None else str(v) for v in table.column(name).to_pylist()]
+                       for name in table.column_names}
+        else:
+            with path.open(encoding="utf-8-sig", newline="") as f:
+                rows = list(csv.DictReader(f))
+            names = list(rows[0].keys()) if rows else []
+            columns = {name: [(r.get(name) or "").strip() or None for r in rows] for name in names}
+    except (OSError, UnicodeDecodeError, csv.Error, ValueError) as err:
+        raise RigbenchError(f"{path}: cannot read category mapping ({type(err).__name__}: {err})") from err
+    except Exception as err:  # pyarrow's errors (ArrowInvalid ...) share no base we can import lazily
+        raise RigbenchError(f"{path}: cannot read category mapping ({type(err).__name__})") from err
+    keys = [c for c in ("path", "asset_id") if c in columns]
+    if "category" not in columns or not keys:
+        raise RigbenchError(f"{path}: category mapping needs a 'category' column and a 'path' or 'asset_id' column, "
+                            f"got {sorted(columns)}")
+    mapping: dict[str, str] = {}
+    for i, category in enumerate(columns["category"]):
+        value = (category or "").strip().lower()
+        if value not in CATEGORIES:
+            raise RigbenchError(f"{path}: unknown category {category!r} in row {i + 1} "
+                                f"(expected one of {', '.join(CATEGORIES)})")
+        for key in keys:
+            if columns[key][i]:
+                mapping[columns[key][i].strip()] = value
+    return mapping
+
+
+def _w(text: str) -> frozenset[str]:
+    return frozenset(text.split())
+
+
+# Spine, neck and head words are left out: every vertebrate has them.
+_ARM = _w("arm forearm elbow hand wrist finger fingers thumb index pinky clavicle shldr palm fist")
+_HUMAN = _ARM | _w("thigh calf shin knee upleg toebase hips pelvis bras jambe pied bassin torse")
+_QUAD = _w("front back hind rear")
+_LIMB = _w("leg legs foot feet paw hoof shoulder hip upleg thigh shin calf toe toes knee hock ankle")
+_AQUA = _w("fin fins flipper tentacle tentacles mantle")
+_BIRD = _w("wing wings feather feathers beak")
+_WEAPON = _w("blade sword hilt handle guard barrel trigger magazine bow axe hammer spear staff gun pommel link string")
+_OTHER = _w("rope branch cable gripper leaf stem vine plant")
+_VEHICLE = _w("wheel wheels track tire tyre turret door axle chassis suspension propeller rotor car tank hatch")
+
+
+_SHARED = frozenset({None, "root", "accessory", "spine", "neck", "head", "face", "tail", "hair"})
+
+
+def _name_votes(skeleton: Skeleton) -> dict[str, float]:
+    from ..tokenization.names import alias_table, normalize_name
+
+    votes = dict.fromkeys(CATEGORIES, 0.0)
+    table = alias_table()
+    arms = 0
+    for name in skeleton.names:
+        n = normalize_name(name)
+        w = frozenset(n.words)
+        if not w:
+            continue
+        if w & _QUAD and w & _LIMB:
+            votes["tetrapod"] += 1
+        elif w & _AQUA:
+            votes["aquatic"] += 1
+        elif w & _BIRD:
+            votes["bird"] += 1
+        elif w & _WEAPON:
+            votes["weapon"] += 1
+        elif w & _VEHICLE:
+            votes["vehicle"] += 1
+        elif w & _OTHER:
+            votes["other"] += 1
+        elif w & _HUMAN or ("main" in w and n.side) or (table.lookup(n)[1] and table.lookup(n)[0] not in _SHARED):
+            votes["humanoid"] += 1
+            arms += bool(w & _ARM)
+    votes["arms"] = arms
+    return votes
+
+
+def infer_category(skeleton: Skeleton) -> tuple[str, float]:
+    """(category, confidence in [0, 1]) from joint names and skeleton shape.
+
+    Names vote per joint (humanoid alias tables and limb words; front/back
+    legs; fins; wings; weapon and vehicle parts). Shape: two legs and two
+    arms found as for a humanoid (``biped``), the number of chains dropping
+    to the ground (``legs``), paired wide side chains (``wide``). Names
+    decide when at least a fifth of the joints (and two) vote for one
+    category; otherwise the shape does: biped -> humanoid, >= 4 legs ->
+    tetrapod, wide chains -> bird with legs, aquatic without, no branching
+    -> other.
+    """
+    from ..tokenization.structure import body_plan
+
+    n = skeleton.n_joints
+    votes = _name_votes(skeleton)
+    plan = body_plan(skeleton.joints, skeleton.parents) if n >= 3 else {"biped": 0, "legs": 0, "wide": 0,
+                                                                         "fan": 0, "branching": 0}
+    if n < 5:
+        # A lone arm or a 4-bone sausage is no character (and the min-joints filter drops it).
+        return "other", 0.5
+    arms = votes.pop("arms")
+    best = max(CATEGORIES, key=lambda c: (votes[c], -CATEGORIES.index(c)))
+    total = sum(votes.values())
+    if votes["bird"] >= 2 and arms == 0 and votes["aquatic"] < votes["bird"]:
+        # Wings and no arms make a bird (or a bat) even when its legs are named like a humanoid's.
+        return "bird", round(min(1.0, 0.6 + 0.3 * votes["bird"] / total), 3)
+    if votes[best] >= max(2.0, 0.2 * n):
+        share = votes[best] / total
+        if best == "humanoid" and votes["aquatic"] >= 2 and not plan["biped"]:
+            return "aquatic", 0.6
+        agree = {"humanoid": plan["biped"] == 1, "tetrapod": plan["legs"] >= 4}.get(best, False)
+        return best, round(min(1.0, 0.55 + 0.3 * share + (0.15 if agree else 0.0)), 3)
+    if plan["branching"] == 0:
+        return "other", 0.5
+    if plan["biped"]:
+        return "humanoid", 0.6
+    if plan["fan"] == 1 and plan["legs"] >= 6:
+        return "aquatic", 0.45
+    if plan["fan"] == -1:
+        return "other", 0.35
+    if plan["legs"] >= 4:
+        return "tetrapod", 0.6
+    if plan["wide"] >= 2:
+        return ("bird", 0.45) if plan["legs"] >= 2 else ("aquatic", 0.4)
+    if plan["legs"] >= 2:
+        return "tetrapod", 0.35
+    return "other", 0.3

@@ -1,0 +1,97 @@
+"""Duplicates: exact by content hash, near by a geometry + skeleton fingerprint.
+
+``fingerprint(asset)`` is a short string built from a coarse descriptor
+of the asset in the normalized frame (mesh bbox centred, longest side 1),
+so it does not change with translation, uniform scale, vertex or face
+order, joint order or names, or small noise:
+
+- skeleton topology: joint count, leaf count, branching-joint count, depth;
+- joints: mean and standard deviation of positions per axis;
+- mesh: the area-weighted surface centroid and spread per axis (exact
+  integrals over the triangles, so independent of tessellation order),
+  and the bbox extents;
+- total bone length (log-quantised, 5% steps).
+
+Positions are quantised to ``_STEP`` (2.5% of the size). Assets that
+differ by less than that usually share a fingerprint; two values that
+straddle a quantisation edge can still split a near-duplicate pair, so
+near-duplicate grouping is high-precision, not perfect recall. Group ids
+derive from the fingerprint alone, so adding assets never changes an
+existing asset's group (the split's stability rule relies on it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from ..skeleton import RiggedAsset
+from .loaders import asset_id_of
+
+__all__ = ["content_hash", "descriptor", "fingerprint", "group_id", "group_ids"]
+
+_VERSION = "fp1"
+_STEP = 0.025  # position quantum in the normalized frame (fraction of the longest side)
+_LOG_STEP = np.log(1.05)  # bone length quantum: 5% relative
+
+
+def content_hash(data: bytes) -> str:
+    """sha256 hex of file bytes: the exact-duplicate key (the same as the asset id)."""
+    return asset_id_of(data)
+
+
+def _surface_moments(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted centroid (3,) and per-axis std (3,) of the triangle surface."""
+    if len(f) == 0:
+        return np.zeros(3), np.zeros(3)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    total = area.sum()
+    if total <= 0:
+        return np.zeros(3), np.zeros(3)
+    mean = (area[:, None] * (a + b + c) / 3.0).sum(axis=0) / total
+    # E[x^2] over a triangle = (a^2 + b^2 + c^2 + ab + bc + ca) / 6, per axis.
+    second = (area[:, None] * (a * a + b * b + c * c + a * b + b * c + c * a) / 6.0).sum(axis=0) / total
+    return mean, np.sqrt(np.maximum(second - mean * mean, 0.0))
+
+
+def descriptor(asset: RiggedAsset) -> np.ndarray:
+    """(20,) int64 quantised descriptor of ``asset`` (see the module docstring)."""
+    sk = asset.skeleton
+    n_map = asset.normalization
+    parents = sk.parents.astype(np.int64)
+    n = sk.n_joints
+    n_children = np.bincount(parents[1:], minlength=n)
+    depth = np.zeros(n, np.int64)
+    for k in range(1, n):
+        depth[k] = depth[parents[k]] + 1
+    topo = [n, int((n_children == 0).sum()), int((n_children >= 2).sum()), int(depth.max())]
+    # The normalized frame, without building a normalized copy of the whole record.
+    j = n_map.apply(sk.joints)
+    mean_j, std_j = j.mean(axis=0), j.std(axis=0)
+    v, f = n_map.apply(asset.vertices), asset.faces.astype(np.int64)
+    mean_s, std_s = _surface_moments(v, f)
+    extent = np.ptp(v, axis=0) if len(v) else np.ptp(j, axis=0)
+    bone = float(np.linalg.norm(j[1:] - j[parents[1:]], axis=1).sum()) if n > 1 else 0.0
+    length_q = int(np.floor(np.log(bone) / _LOG_STEP + 0.5)) if bone > 0 else -(10**6)
+    pos = np.concatenate([mean_j, std_j, mean_s, std_s, extent])
+    q = np.floor(pos / _STEP + 0.5).astype(np.int64)
+    return np.concatenate([np.asarray(topo, np.int64), q, [length_q]])
+
+
+def fingerprint(asset: RiggedAsset) -> str:
+    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset``."""
+    d = descriptor(asset)
+    digest = hashlib.sha256(d.astype("<i8").tobytes()).hexdigest()[:16]
+    return f"{_VERSION}-J{int(d[0])}-{digest}"
+
+
+def group_id(fp: str) -> str:
+    """The near-duplicate group id of a fingerprint (stable: a function of it alone)."""
+    return "g-" + hashlib.sha256(fp.encode()).hexdigest()[:16]
+
+
+def group_ids(fingerprints: list[str]) -> list[str]:
+    """Group id per fingerprint: equal fingerprints share one; order and other inputs never matter."""
+    return [group_id(fp) for fp in fingerprints]

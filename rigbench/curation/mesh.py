@@ -1,0 +1,217 @@
+"""Mesh geometry for curation: welding, connected components, point-to-surface distance.
+
+Pure numpy (+ scipy's sparse graph and KD-tree). Inputs are ``vertices
+(V, 3) float64`` and ``faces (F, 3) int`` triangle indices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+__all__ = [
+    "component_bboxes",
+    "face_areas",
+    "face_normals",
+    "mesh_components",
+    "point_triangle_distance",
+    "points_surface_distance",
+    "vertex_areas",
+    "weld_vertices",
+]
+
+
+def weld_vertices(vertices: np.ndarray, tol: float) -> np.ndarray:
+    """(V,) int64 weld id per vertex: vertices within ~``tol`` share an id.
+
+    Exporters split vertices at UV and normal seams (a glTF character is
+    hundreds of index-space islands), so topology is read on positions
+    rounded to a ``tol`` grid. Two copies of one seam vertex differ by
+    float noise (~1e-7 relative), far below ``tol``; only a whole seam whose
+    every pair straddled a grid line could split, which does not happen.
+    """
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    if len(v) == 0:
+        return np.zeros(0, np.int64)
+    keys = np.floor(v / max(tol, np.finfo(float).tiny) + 0.5)
+    keys -= keys.min(axis=0)
+    dims = keys.max(axis=0) + 1
+    if float(np.prod(dims)) < 2.0**62:
+        # One int64 per vertex: a 1-D unique is ~20x faster than unique(axis=0).
+        k = keys.astype(np.int64)
+        flat = (k[:, 0] * int(dims[1]) + k[:, 1]) * int(dims[2]) + k[:, 2]
+        _, inverse = np.unique(flat, return_inverse=True)
+    else:
+        _, inverse = np.unique(keys.astype(np.int64), axis=0, return_inverse=True)
+    return inverse.reshape(-1).astype(np.int64)
+
+
+def mesh_components(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
+    """Connected components of the triangle mesh after welding.
+
+    Returns ``(comp (V,) int64, n)``: the component of each vertex, -1 for
+    vertices no face uses (they have no surface), components numbered
+    0..n-1 in order of their smallest vertex index (deterministic).
+    """
+    faces = np.asarray(faces, np.int64).reshape(-1, 3)
+    n_v = len(np.asarray(vertices).reshape(-1, 3))
+    comp = np.full(n_v, -1, np.int64)
+    if len(faces) == 0 or n_v == 0:
+        return comp, 0
+    weld = weld_vertices(vertices, tol)
+    n_w = int(weld.max()) + 1
+    wf = weld[faces]
+    rows = np.concatenate([wf[:, 0], wf[:, 1]])
+    cols = np.concatenate([wf[:, 1], wf[:, 2]])
+    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n_w, n_w))
+    _, labels = connected_components(graph, directed=False)
+    used = np.zeros(n_v, bool)
+    used[faces.reshape(-1)] = True
+    raw = labels[weld]
+    # Renumber by first vertex so the numbering never depends on scipy internals.
+    idx = np.flatnonzero(used)
+    uniq, first = np.unique(raw[idx], return_index=True)
+    lut = np.full(int(raw.max()) + 1, -1, np.int64)
+    lut[uniq[np.argsort(first, kind="stable")]] = np.arange(len(uniq))
+    comp[idx] = lut[raw[idx]]
+    return comp, len(uniq)
+
+
+def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(lo (n, 3), hi (n, 3)) bounding boxes of the components (vertices with comp -1 ignored)."""
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    lo = np.full((n, 3), np.inf)
+    hi = np.full((n, 3), -np.inf)
+    keep = np.flatnonzero(comp >= 0)
+    if len(keep) == 0:
+        return lo, hi
+    order = keep[np.argsort(comp[keep], kind="stable")]
+    c = comp[order]
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    lo[c[starts]] = np.minimum.reduceat(v[order], starts, axis=0)
+    hi[c[starts]] = np.maximum.reduceat(v[order], starts, axis=0)
+    return lo, hi
+
+
+def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) float64 triangle areas."""
+    return 0.5 * np.linalg.norm(_cross(vertices, faces), axis=1)
+
+
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V,) float64: a third of the area of every triangle using the vertex."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    return np.bincount(f.reshape(-1), weights=np.repeat(face_areas(vertices, f) / 3.0, 3),
+                       minlength=len(np.asarray(vertices).reshape(-1, 3)))
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) float64 unit normals by the right-hand rule; zero rows for degenerate faces."""
+    c = _cross(vertices, faces)
+    norm = np.linalg.norm(c, axis=1, keepdims=True)
+    return np.divide(c, norm, out=np.zeros_like(c), where=norm > 0)
+
+
+def _cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return np.cross(b - a, c - a)
+
+
+def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Euclidean distance from points to triangles, elementwise.
+
+    p, a, b, c: (N, 3) (broadcastable). Returns (N,) float64. Closest point
+    by Voronoi regions of the triangle (Ericson, Real-Time Collision
+    Detection §5.1.5), vectorised; degenerate triangles fall back to their
+    edges through the same region tests.
+    """
+    p, a, b, c = (np.asarray(x, np.float64) for x in (p, a, b, c))
+    p, a, b, c = np.broadcast_arrays(p, a, b, c)
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = _dot(ab, ap), _dot(ac, ap)
+    bp = p - b
+    d3, d4 = _dot(ab, bp), _dot(ac, bp)
+    cp = p - c
+    d5, d6 = _dot(ab, cp), _dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    # Interior by default; each region test below overrides where it holds.
+    denom = va + vb + vc
+    safe = np.where(np.abs(denom) > 0, denom, 1.0)
+    v = vb / safe
+    w = vc / safe
+    closest = a + ab * v[:, None] + ac * w[:, None]
+    regions = [
+        # edge BC
+        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
+         lambda: b + (c - b) * _ratio(d4 - d3, (d4 - d3) + (d5 - d6))[:, None]),
+        # edge AC
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), lambda: a + ac * _ratio(d2, d2 - d6)[:, None]),
+        # edge AB
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), lambda: a + ab * _ratio(d1, d1 - d3)[:, None]),
+        ((d6 >= 0) & (d5 <= d6), lambda: c),  # vertex C
+        ((d3 >= 0) & (d4 <= d3), lambda: b),  # vertex B
+        ((d1 <= 0) & (d2 <= 0), lambda: a),  # vertex A
+    ]
+    for mask, point in regions:
+        if mask.any():
+            closest = np.where(mask[:, None], point(), closest)
+    return np.linalg.norm(p - closest, axis=1)
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", x, y)
+
+
+def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    return np.clip(num / np.where(den != 0, den, 1.0), 0.0, 1.0)
+
+
+def points_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                            within: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from each point to the triangle surface, and the nearest face.
+
+    points: (P, 3). Returns ``(distance (P,) float64, face (P,) int64)``.
+    With ``within=None`` both are exact. With a tolerance, distances <=
+    ``within`` are exact; larger ones are a lower bound > ``within`` (face
+    -1 when no triangle was examined), which is all a tolerance test needs.
+    A KD-tree on the vertices prefilters triangles: a triangle within r of
+    a point has every vertex within r + longest edge of it, and the nearest
+    vertex distance bounds the surface distance from above.
+    """
+    points = np.asarray(points, np.float64).reshape(-1, 3)
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    out = np.full(len(points), np.inf)
+    face = np.full(len(points), -1, np.int64)
+    if len(f) == 0 or len(points) == 0:
+        return out, face
+    used = np.unique(f)
+    tri = v[f]
+    edge = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max())
+    tree = cKDTree(v[used])
+    nearest, _ = tree.query(points)
+    # Any surface point is within one edge length of a vertex of its triangle.
+    out = np.maximum(nearest - edge, 0.0)
+    radius = nearest if within is None else np.minimum(nearest, within)
+    # Vertex -> faces incidence (CSR) for the candidate lookup.
+    order = np.argsort(f.reshape(-1), kind="stable")
+    flat_f = order // 3
+    starts = np.searchsorted(f.reshape(-1)[order], np.arange(len(v) + 1))
+    for i in range(len(points)):
+        hits = tree.query_ball_point(points[i], float(radius[i]) + edge)
+        if not hits:
+            continue  # every vertex is beyond within + edge: the lower bound exceeds within
+        verts = used[np.asarray(hits)]
+        lo, n = starts[verts], starts[verts + 1] - starts[verts]
+        idx = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+        cand = np.unique(flat_f[idx])
+        d = point_triangle_distance(points[i][None], tri[cand, 0], tri[cand, 1], tri[cand, 2])
+        k = int(np.argmin(d))
+        out[i], face[i] = float(d[k]), int(cand[k])
+    return out, face

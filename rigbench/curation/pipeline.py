@@ -1,0 +1,278 @@
+"""``rigbench curate RAW OUT``: raw folder -> sharded, audited dataset.
+
+Stages: discover every file; hash the inputs (the asset id) and keep one
+of each set of exact duplicates (the first in path order); look each
+remaining input up in the results cache (resume); run the per-file work
+(``work.process_file``) on the rest in isolated workers (local or Ray);
+assign near-duplicate groups and mapped categories; write the shards (rows
+sorted by asset id, built from the cache entries), the manifest, the report
+and, last, ``index.json``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+
+from ..errors import RigbenchError
+from ..schema import STATUSES
+from .cache import ResultCache
+from .discover import Discovery, Input, discover
+from .shards import write_index, write_manifest, write_shards
+from .work import FileResult, FileTask, WorkConfig
+
+__all__ = ["CurateConfig", "CurateSummary", "curate"]
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass(frozen=True)
+class CurateConfig:
+    """Options of one curation run (CLI flags map to fields).
+
+    work: what decides verdicts and rows (keys the cache); workers: local
+    processes (None: all cores); timeout: seconds per file (None: none);
+    executor: "local" | "ray"; shard_bytes: target uncompressed shard size;
+    categories: mapping file (path or asset id -> category); memory_limit:
+    bytes of address space per local worker (None: no cap).
+    """
+
+    work: WorkConfig = field(default_factory=WorkConfig)
+    workers: int | None = None
+    timeout: float | None = 120.0
+    executor: str = "local"
+    ray_address: str | None = None
+    shard_bytes: int = 256 << 20
+    categories: Path | None = None
+    memory_limit: int | None = None
+
+
+@dataclass
+class CurateSummary:
+    """What a run did: counts per status, shards written, seconds, processed vs cached."""
+
+    out: Path
+    counts: dict[str, int]
+    shards: int
+    seconds: float
+    processed: int
+    cached: int
+
+    def line(self) -> str:
+        c = self.counts
+        return (f"curated {c['inputs']} files in {self.seconds:.1f} s: {c['accepted']} accepted, "
+                f"{c['rejected']} rejected, {c['duplicate']} duplicate, {c['failed']} failed, "
+                f"{c['not_an_asset']} not assets ({self.cached} from cache) -> {self.shards} shard(s) in {self.out}")
+
+
+def _hash_input(item: Input) -> str:
+    digest = hashlib.sha256()
+    paths = [Path(item.abspath)]
+    if item.companions:
+        # RigNet pairs: the rig file's bytes, then the OBJ's (the loader's asset id).
+        paths = [Path(item.abspath).parent / Path(c).name for c in item.companions] + paths
+    for p in paths:
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def _prepare_out(raw: Path, out: Path) -> None:
+    if not raw.is_dir():
+        raise RigbenchError(f"{raw}: no such folder" if not raw.exists() else f"{raw}: not a folder")
+    if out.exists() and not out.is_dir():
+        raise RigbenchError(f"{out}: exists and is not a folder")
+    ours = any((out / name).exists() for name in (".cache", ".lock", "index.json"))
+    if out.is_dir() and any(out.iterdir()) and not ours:
+        raise RigbenchError(f"{out}: folder is not empty and is not a rigbench dataset; choose another OUT")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _group_ids(accepted: list[FileResult]) -> dict[str, str]:
+    """asset id -> near-duplicate group id: a function of the fingerprint alone, so
+    adding assets never changes an existing asset's group (DESIGN §Split stability)."""
+    from .dedup import group_ids
+
+    return dict(zip((r.asset_id for r in accepted), group_ids([r.fingerprint for r in accepted])))
+
+
+def _manifest_record(r: FileResult, **extra: Any) -> dict[str, Any]:
+    return {"path": r.path, "asset_id": r.asset_id or r.content_id, "format": r.format, "status": r.status,
+            "reason": r.reason, "detail": r.detail, "category": r.category, "n_joints": r.n_joints,
+            "n_vertices": r.n_vertices, "group_id": None, "duplicate_of": None, "load_s": r.load_s,
+            "total_s": r.total_s, **extra}
+
+
+def _hash_all(disc: Discovery, workers: int) -> tuple[list[tuple[Input, str]], list[dict[str, Any]]]:
+    def one(item: Input) -> str | OSError:
+        try:
+            return _hash_input(item)
+        except OSError as err:
+            return err
+
+    with ThreadPoolExecutor(max(1, min(8, workers))) as pool:
+        hashes = list(pool.map(one, disc.inputs))
+    hashed, unreadable = [], []
+    for item, h in zip(disc.inputs, hashes):
+        if isinstance(h, OSError):
+            unreadable.append({"path": item.path, "format": item.format, "status": "failed", "reason": "unreadable",
+                               "detail": f"cannot read: {h.strerror or h}"})
+        else:
+            hashed.append((item, h))
+    return hashed, unreadable
+
+
+def curate(raw: str | Path, out: str | Path, config: CurateConfig | None = None,
+           progress: Progress | None = None) -> CurateSummary:
+    """Curate every file under ``raw`` into the dataset folder ``out``.
+
+    Resumes when ``out`` holds an earlier (possibly killed) run: inputs
+    whose content and work configuration match a cache entry are not
+    processed again. Bad files never stop the run: each gets a manifest row
+    with a status and a reason. Raises ``RigbenchError`` (one line) for a
+    missing ``raw``, an unusable ``out`` or a missing category mapping.
+    """
+    t0 = time.perf_counter()
+    config = config or CurateConfig()
+    # matplotlib takes seconds to import; do it while the workers run.
+    threading.Thread(target=_import_matplotlib, daemon=True).start()
+    raw, out = Path(raw), Path(out)
+    _prepare_out(raw, out)
+    with _locked(out):
+        return _curate(raw, out, config, progress, t0)
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold OUT/.lock: two runs writing one dataset would interleave their files."""
+    import fcntl
+
+    with open(out / ".lock", "w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            raise RigbenchError(f"{out}: another rigbench curate run is writing this folder") from err
+        yield
+
+
+def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | None, t0: float) -> CurateSummary:
+    # The dataset is incomplete from here until the new index is written.
+    (out / "index.json").unlink(missing_ok=True)
+    for folder in (out, out / "shards"):  # temporaries of a run that was killed (we hold the lock)
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+    mapping = _load_mapping(config.categories)
+    from .executors import make_executor
+
+    executor = make_executor(config.executor, config.workers, config.timeout, config.ray_address,
+                             config.memory_limit)
+    if hasattr(executor, "prestart"):
+        executor.prestart()
+    disc = discover(raw, exclude=[out])
+    records: list[dict[str, Any]] = [
+        {"path": s.path, "status": s.status, "reason": s.reason, "detail": s.detail} for s in disc.skipped
+    ]
+    hashed, unreadable = _hash_all(disc, config.workers or os.cpu_count() or 1)
+    records += unreadable
+    # Exact duplicates: the first path of each content is kept.
+    kept: dict[str, Input] = {}
+    for item, cid in hashed:
+        if cid in kept:
+            records.append({"path": item.path, "asset_id": cid, "format": item.format, "status": "duplicate",
+                            "reason": "exact_duplicate", "detail": f"same bytes as {kept[cid].path}",
+                            "duplicate_of": kept[cid].path})
+        else:
+            kept[cid] = item
+    cache = ResultCache(out, config.work.key())
+    results: dict[str, FileResult] = {}
+    tasks = []
+    for cid, item in kept.items():
+        hit = cache.get(cid)
+        if hit is not None and hit.status != "failed":
+            hit.path = item.path  # the same bytes may have moved since
+            results[cid] = hit
+        else:
+            tasks.append(FileTask(item.path, item.abspath, item.format, cid, item.by_content, item.note))
+    n_cached, total = len(results), len(kept)
+    if progress:
+        progress(n_cached, total, "")
+    if tasks:
+        for result in executor.map(tasks, config.work, cache=cache):
+            if result.status != "failed" and not cache.has(result.content_id):
+                cache.put(result)  # failures are not cached: the next run retries them
+            result.row = None
+            results[result.content_id] = result
+            if progress:
+                progress(len(results), total, result.path)
+    accepted = sorted((r for r in results.values() if r.status == "accepted"), key=lambda r: r.asset_id)
+    groups = _group_ids(accepted)
+    records += _verdict_records(results, groups, mapping, kept)
+    by_path = {rec["path"]: rec.get("group_id") for rec in records}
+    for rec in records:  # duplicates share the group of the copy that was kept
+        if rec["status"] == "duplicate":
+            rec["group_id"] = by_path.get(rec["duplicate_of"])
+    files = write_shards(out, (_shard_row(cache, r, groups[r.asset_id]) for r in accepted), config.shard_bytes)
+    manifest = write_manifest(out, records)
+    counts = {"inputs": len(records), **{s: sum(rec["status"] == s for rec in records) for s in STATUSES},
+              "shards": len(files)}
+    from .report import write_report
+
+    write_report(out, records)
+    write_index(out, counts, files, manifest)
+    cache.prune()
+    return CurateSummary(out, counts, len(files), time.perf_counter() - t0, len(tasks), n_cached)
+
+
+def _verdict_records(results: dict[str, FileResult], groups: dict[str, str], mapping: dict[str, str] | None,
+                     kept: dict[str, Input]) -> list[dict[str, Any]]:
+    """Manifest records of the processed inputs; applies the category mapping to ``results`` in place."""
+    records = []
+    for r in results.values():
+        given = None if mapping is None else mapping.get(r.asset_id or r.content_id) or mapping.get(r.path)
+        if given is not None:
+            r.category, r.category_confidence, r.category_source = given, 1.0, "mapping"
+        detail, note = r.detail, kept[r.content_id].note
+        if note:
+            detail = note if detail is None else f"{detail} ({note})"
+        gid = groups.get(r.asset_id) if r.status == "accepted" else None
+        records.append(_manifest_record(r, group_id=gid, detail=detail))
+    return records
+
+
+def _shard_row(cache: ResultCache, r: FileResult, group_id: str) -> tuple[int, Callable[[], pa.Table], dict]:
+    """(size estimate, loader of the cached row, this run's path, group and category for it)."""
+    overrides = {"source": r.path, "group_id": group_id, "category": r.category,
+                 "category_confidence": r.category_confidence, "category_source": r.category_source}
+    return r.row_bytes or 0, partial(cache.row, r.content_id), overrides
+
+
+def _import_matplotlib() -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.figure
+    except ImportError:
+        pass
+
+
+def _load_mapping(path: Path | None) -> dict[str, str] | None:
+    if path is None:
+        return None
+    if not Path(path).is_file():
+        raise RigbenchError(f"{path}: no such category mapping file")
+    from .categories import load_mapping
+
+    return load_mapping(path)

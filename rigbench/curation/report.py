@@ -1,0 +1,111 @@
+"""The curation report: ``OUT/report.md`` and a self-contained ``OUT/report.html``.
+
+Counts per status, per rejection reason, per category and per format, and
+a histogram of bone counts of the accepted assets (PNG written next to the
+reports and embedded in the HTML as a data URI, so the HTML file stands
+alone).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .shards import atomic_path
+
+__all__ = ["bone_histogram_png", "summarize", "write_report"]
+
+
+def summarize(records: Sequence[dict[str, Any]]) -> dict[str, list[tuple[str, int]]]:
+    """Tables of (key, count), most frequent first: status, reasons, categories, formats."""
+    def table(counter: Counter) -> list[tuple[str, int]]:
+        return sorted(counter.items(), key=lambda kv: (-kv[1], kv[0]))
+
+    accepted = [r for r in records if r["status"] == "accepted"]
+    return {
+        "status": table(Counter(r["status"] for r in records)),
+        "rejected or failed, by reason": table(Counter(
+            f"{r['status']}: {r.get('reason')}" for r in records if r["status"] in ("rejected", "failed"))),
+        "accepted, by category": table(Counter(r.get("category") or "unknown" for r in accepted)),
+        "accepted / loaded, by format": table(Counter(
+            f"{r.get('format')}: {r['status']}" for r in records if r.get("format"))),
+        "not assets, by kind": table(Counter(r.get("reason") for r in records if r["status"] == "not_an_asset")),
+    }
+
+
+def bone_histogram_png(bone_counts: Sequence[int]) -> bytes:
+    """PNG bytes of a histogram of bone counts (the paper's density bins marked)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display on servers and in workers
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.2), dpi=100)
+    ax = fig.add_subplot()
+    counts = np.asarray(bone_counts, dtype=float)
+    if len(counts):
+        hi = max(10.0, float(counts.max()) + 1)
+        ax.hist(counts, bins=np.linspace(0, hi, min(60, int(hi) + 1)), color="#4477aa")
+    for edge in (50, 150):
+        ax.axvline(edge, color="#aa3377", linestyle="--", linewidth=1)
+    ax.set_xlabel("bones per accepted asset")
+    ax.set_ylabel("assets")
+    ax.set_title(f"bone counts ({len(counts)} accepted assets; bins at 50, 150)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    # No metadata: the PNG bytes depend on the data only.
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _md_table(title: str, rows: list[tuple[str, int]]) -> str:
+    lines = [f"## {title}", "", "| | count |", "|---|---:|"]
+    lines += [f"| {k} | {v} |" for k, v in rows] or ["| (none) | 0 |"]
+    return "\n".join(lines) + "\n"
+
+
+def _html_table(title: str, rows: list[tuple[str, int]]) -> str:
+    body = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{v}</td></tr>" for k, v in rows)
+    body = body or "<tr><td>(none)</td><td>0</td></tr>"
+    return f"<h2>{html.escape(title)}</h2><table><tr><th></th><th>count</th></tr>{body}</table>"
+
+
+def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Path]:
+    """Write ``report.md``, ``report.html`` and ``bones.png`` under ``out``; returns the two reports."""
+    tables = summarize(records)
+    bones = [int(r["n_joints"]) - 1 for r in records if r["status"] == "accepted" and r.get("n_joints")]
+    png = bone_histogram_png(bones)
+    with atomic_path(out / "bones.png") as tmp:
+        tmp.write_bytes(png)
+    problems = sorted((r for r in records if r["status"] in ("rejected", "failed")), key=lambda r: r["path"])
+    md = ["# rigbench curation report", "",
+          f"{len(records)} files; {sum(r['status'] == 'accepted' for r in records)} accepted.", ""]
+    md += [_md_table(title, rows) for title, rows in tables.items()]
+    md += ["## bone counts", "", "![bone-count histogram](bones.png)", "", "## rejected and failed files", "",
+           "| path | status | reason | detail |", "|---|---|---|---|"]
+    md += [f"| {r['path']} | {r['status']} | {r.get('reason')} | {(r.get('detail') or '').replace('|', '/')} |"
+           for r in problems]
+    md_path, html_path = out / "report.md", out / "report.html"
+    with atomic_path(md_path) as tmp:
+        tmp.write_text("\n".join(md) + "\n")
+    rows = "".join(f"<tr><td>{html.escape(r['path'])}</td><td>{r['status']}</td><td>{html.escape(str(r.get('reason')))}"
+                   f"</td><td>{html.escape(r.get('detail') or '')}</td></tr>" for r in problems)
+    page = ("<!doctype html><html><head><meta charset='utf-8'><title>rigbench curation report</title><style>"
+            "body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
+            "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}</style></head><body>"
+            f"<h1>rigbench curation report</h1><p>{len(records)} files.</p>"
+            + "".join(_html_table(t, r) for t, r in tables.items())
+            + f"<h2>bone counts</h2><img alt='bone-count histogram' src='data:image/png;base64,"
+              f"{base64.b64encode(png).decode()}'>"
+            + f"<h2>rejected and failed files</h2><table><tr><th>path</th><th>status</th><th>reason</th>"
+              f"<th>detail</th></tr>{rows}</table></body></html>\n")
+    with atomic_path(html_path) as tmp:
+        tmp.write_text(page)
+    return md_path, html_path

@@ -1,0 +1,67 @@
+"""Model input: area-weighted surface samples with normals (DESIGN §Shards).
+
+Deterministic across runs and platforms: numpy's ``Generator(PCG64(seed))``
+draws the same doubles everywhere, and the triangle choice is a
+``searchsorted`` of those doubles in the float64 cumulative area, not a
+library routine whose algorithm may change. The pipeline seeds each asset
+from its id (``seed_for``), so a rerun or a resumed run stores the same
+points for the same file.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DegenerateMeshError
+
+__all__ = ["sample_surface", "seed_for"]
+
+
+def seed_for(asset_id: str, salt: int = 0) -> int:
+    """Sampling seed of an asset: the first 48 bits of its sha256 id, plus ``salt``.
+
+    48 bits fit every integer type numpy's seeding takes; the id is already
+    a uniform hash, so no further mixing is needed.
+    """
+    return int(asset_id[:12], 16) + int(salt)
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int = 8192,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points uniformly distributed over the surface, with their faces' unit normals.
+
+    vertices: (V, 3); faces: (F, 3) int. Returns ``(points (n, 3) float32,
+    normals (n, 3) float32)``. A triangle is picked with probability
+    proportional to its area (zero-area triangles never), then a uniform
+    point inside it by folded barycentric coordinates. Normals follow the
+    right-hand rule of the face's vertex order (the same convention the
+    loaders keep). Raises ``DegenerateMeshError`` when there is no face or
+    no face has area, since nothing meaningful can be sampled.
+    """
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    if len(f) == 0:
+        raise DegenerateMeshError(f"cannot sample a surface: the mesh has no faces ({len(v)} vertices)")
+    if not np.isfinite(v).all():
+        raise DegenerateMeshError("cannot sample a surface: the mesh has non-finite vertices")
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cross = np.cross(b - a, c - a)
+    area = 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    cum = np.cumsum(area)
+    total = float(cum[-1])
+    if not total > 0:
+        raise DegenerateMeshError(f"cannot sample a surface: all {len(f)} faces have zero area")
+    rng = np.random.Generator(np.random.PCG64(seed))
+    pick = rng.random(n) * total
+    # side="right" never lands on a zero-area face: its cumulative value
+    # equals its predecessor's, so no draw falls strictly inside it.
+    tri = np.minimum(np.searchsorted(cum, pick, side="right"), len(f) - 1)
+    uv = rng.random((n, 2))
+    fold = uv.sum(axis=1) > 1
+    uv[fold] = 1.0 - uv[fold]
+    a, b, c = a[tri], b[tri], c[tri]
+    points = a + (b - a) * uv[:, :1] + (c - a) * uv[:, 1:]
+    normals = cross[tri] / (2.0 * area[tri])[:, None]  # picked faces have area > 0
+    return points.astype(np.float32), normals.astype(np.float32)

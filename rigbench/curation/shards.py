@@ -1,0 +1,175 @@
+"""Writing a curated dataset: Parquet shards, the manifest, ``index.json``.
+
+Layout (DESIGN §Shards, the dataset layout contract)::
+
+    OUT/shards/data-00000.parquet   SHARD_SCHEMA rows sorted by asset id
+    OUT/manifest.parquet            MANIFEST_SCHEMA, one row per input, by path
+    OUT/index.json                  written last: its presence means complete
+
+Every file goes to a temporary name in its final directory and is renamed.
+The bytes are a function of the rows only: fixed writer options, no
+timestamps, so the same inputs give byte-identical shards.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..schema import MANIFEST_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA
+
+__all__ = ["ROW_GROUP_ROWS", "atomic_path", "file_entry", "parse_size", "write_index", "write_manifest",
+           "write_shards"]
+
+# Dictionary-encode the repetitive string columns only: on the float
+# columns (points, vertices) a dictionary never pays and costs half the
+# write time (measured: 1.8 s -> 1.0 s and 70 -> 54 MB for 399 synth rows).
+_SHARD_DICT = ["format", "category", "category_source", "names", "labels", "groups", "flags", "warnings"]
+_MANIFEST_DICT = ["format", "status", "reason", "category"]
+# Small row groups so a reader can fetch one asset without decoding a
+# whole shard: a row is ~0.2-2 MB (8,192 points + normals + the mesh).
+ROW_GROUP_ROWS = 32
+# Fixed writer options: what makes the bytes reproducible across runs.
+_WRITER = {"compression": "zstd", "compression_level": 3, "version": "2.6", "write_statistics": True,
+           "data_page_size": 1 << 20,
+           # "item" list fields, as in SHARD_SCHEMA, so a read-back schema equals the declared one
+           "use_compliant_nested_type": False}
+
+
+@contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it over ``path`` on success."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def parse_size(text: str | int) -> int:
+    """'256MB', '1.5GiB', '4096' -> bytes."""
+    if isinstance(text, int):
+        return text
+    s = text.strip().upper().removesuffix("B").removesuffix("I")
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    mult = units.get(s[-1:], 1)
+    number = s[:-1] if s[-1:] in units else s
+    try:
+        value = int(float(number) * mult)
+    except ValueError as err:
+        raise ValueError(f"not a size: {text!r} (use e.g. 256MB)") from err
+    if value <= 0:
+        raise ValueError(f"size must be positive, got {text!r}")
+    return value
+
+
+def file_entry(out: Path, path: Path, rows: int | None = None) -> dict[str, Any]:
+    """The ``index.json`` entry of one written file."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    entry: dict[str, Any] = {"path": path.relative_to(out).as_posix()}
+    if rows is not None:
+        entry["rows"] = rows
+    entry.update({"bytes": path.stat().st_size, "sha256": digest.hexdigest()})
+    return entry
+
+
+def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
+                 prefix: str = "data", schema: pa.Schema = SHARD_SCHEMA) -> list[dict[str, Any]]:
+    """Write rows (already in order) to ``OUT/shards/{prefix}-{i:05d}.parquet``.
+
+    rows: (estimated bytes, loader of a one-row table[, overrides]) tuples;
+    ``overrides`` maps column names to this row's values, applied per row
+    group (one array per column, not per row). A shard is closed before the
+    row that would take it past ``target_bytes`` (a shard always holds at
+    least one row). Shards left over from an earlier run with more shards
+    are removed. Returns the index entries.
+    """
+    shard_dir = out / "shards"
+    shard_dir.mkdir(parents=True, exist_ok=True)
+    entries: list[dict[str, Any]] = []
+    state: dict[str, Any] = {"writer": None, "tmp": None, "path": None, "rows": 0, "bytes": 0, "buf": [], "over": []}
+
+    def flush() -> None:
+        if not state["buf"]:
+            return
+        table = pa.concat_tables(state["buf"])
+        over = state["over"]
+        if any(over):
+            for name in over[0]:
+                i = schema.get_field_index(name)
+                table = table.set_column(i, schema.field(i), pa.array([o[name] for o in over], schema.field(i).type))
+        state["writer"].write_table(table, row_group_size=ROW_GROUP_ROWS)
+        state["buf"], state["over"] = [], []
+
+    def close() -> None:
+        if state["writer"] is None:
+            return
+        flush()
+        state["writer"].close()
+        os.replace(state["tmp"], state["path"])
+        entries.append(file_entry(out, state["path"], state["rows"]))
+        state.update(writer=None, rows=0, bytes=0)
+
+    try:
+        for est, load, *rest in rows:
+            if state["writer"] is not None and state["bytes"] + est > target_bytes:
+                close()
+            if state["writer"] is None:
+                path = shard_dir / f"{prefix}-{len(entries):05d}.parquet"
+                tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+                dict_cols = [c for c in _SHARD_DICT if c in schema.names]
+                writer = pq.ParquetWriter(str(tmp), schema, use_dictionary=dict_cols, **_WRITER)
+                state.update(path=path, tmp=tmp, writer=writer)
+            state["buf"].append(load())
+            state["over"].append(rest[0] if rest else None)
+            state["rows"] += 1
+            state["bytes"] += est
+            if len(state["buf"]) == ROW_GROUP_ROWS:
+                flush()
+        close()
+    finally:
+        if state["writer"] is not None:
+            state["writer"].close()
+            Path(state["tmp"]).unlink(missing_ok=True)
+    keep = {e["path"].rsplit("/", 1)[-1] for e in entries}
+    for old in shard_dir.glob(f"{prefix}-*.parquet"):
+        if old.name not in keep:
+            old.unlink()
+    return entries
+
+
+def write_manifest(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Write ``OUT/manifest.parquet`` (records sorted by path); returns its index entry."""
+    table = pa.Table.from_pylist(sorted(records, key=lambda r: r["path"]), schema=MANIFEST_SCHEMA)
+    path = out / "manifest.parquet"
+    with atomic_path(path) as tmp:
+        pq.write_table(table, str(tmp), row_group_size=4096, use_dictionary=_MANIFEST_DICT, **_WRITER)
+    entry = file_entry(out, path)
+    entry.pop("bytes")
+    return entry
+
+
+def write_index(out: Path, counts: dict[str, int], files: list[dict[str, Any]], manifest: dict[str, Any],
+                kind: str = "curated", **extra: Any) -> Path:
+    """Write ``OUT/index.json`` (last, atomically): the dataset is complete once it exists."""
+    from .. import __version__
+
+    index = {"schema_version": SCHEMA_VERSION, "kind": kind, "created_by": f"rigbench {__version__}",
+             "counts": counts, "files": files, "manifest": manifest, **extra}
+    path = out / "index.json"
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(index, indent=2, sort_keys=False) + "\n")
+    return path

@@ -1,0 +1,284 @@
+"""Training loop for the skeleton generator (nanoGPT ``train.py`` form).
+
+One process (CPU, or one GPU)::
+
+    rigbench train out/ --tokenizer semantic --config tiny --steps 2000 --out runs/tiny/
+
+Several GPUs or nodes (DistributedDataParallel; each rank reads its own
+shards; gloo on CPU, NCCL on GPU)::
+
+    torchrun --nproc_per_node 4 -m rigbench.cli train out/ --config opt-350m --steps 100000 --out runs/350m/
+
+AdamW (weight decay on matrices only), linear warm-up then cosine decay to
+``min_lr``, gradient clipping, bf16 autocast on CUDA, seeded. The run folder::
+
+    RUN/config.json             model + train config, tokenizer (written first)
+    RUN/model.safetensors       weights
+    RUN/optimizer.safetensors   AdamW moments and the RNG state
+    RUN/state.json              step and each rank's stream position (written last)
+    RUN/loss.jsonl, loss.png    one line per logged step; the curve
+
+``--resume`` reloads all of it and continues to ``--steps``: on CPU the loss
+curve equals the uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from .. import __version__
+from ..errors import RigbenchError
+from ..tokenization import get_tokenizer
+from .config import ModelConfig, get_config
+from .data import Augment, ShardStream, StreamState, split_files
+from .decoder import SkeletonModel
+
+__all__ = ["TrainConfig", "TrainSummary", "load_run", "lr_at", "train"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation and bookkeeping; CLI flags map to these fields."""
+
+    steps: int = 1000
+    batch_size: int = 8  # per rank
+    lr: float = 1e-3
+    min_lr: float = 1e-4
+    warmup: int = 50
+    weight_decay: float = 0.1
+    beta1: float = 0.9
+    beta2: float = 0.95
+    grad_clip: float = 1.0
+    seed: int = 0
+    tokenizer: str = "semantic"
+    bins: int = 128
+    split: str = "train"
+    augment: bool = True
+    bucket: int = 8  # batches per length-bucketing pool (1: none); less padding, same rows per epoch
+    log_every: int = 10
+    ckpt_every: int = 500
+
+
+@dataclass
+class TrainSummary:
+    run: Path
+    step: int
+    last_loss: float
+    tokens: int
+    seconds: float
+    skipped: int
+    model: SkeletonModel
+
+
+def lr_at(step: int, c: TrainConfig) -> float:
+    """Learning rate of (0-based) ``step``: linear warm-up, then cosine to ``min_lr`` at ``steps``."""
+    if step < c.warmup:
+        return c.lr * (step + 1) / c.warmup
+    frac = min(1.0, (step - c.warmup) / max(1, c.steps - c.warmup))
+    return c.min_lr + 0.5 * (1.0 + math.cos(math.pi * frac)) * (c.lr - c.min_lr)
+
+
+def _optimizer(model: SkeletonModel, c: TrainConfig, fused: bool) -> torch.optim.AdamW:
+    params = [p for p in model.parameters() if p.requires_grad]
+    decay = [p for p in params if p.dim() >= 2]
+    other = [p for p in params if p.dim() < 2]  # biases, norms, density cutpoints
+    groups = [{"params": decay, "weight_decay": c.weight_decay}, {"params": other, "weight_decay": 0.0}]
+    return torch.optim.AdamW(groups, lr=c.lr, betas=(c.beta1, c.beta2), fused=fused or None)
+
+
+# -- checkpoints --------------------------------------------------------------
+def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _save(run: Path, model: SkeletonModel, opt: torch.optim.Optimizer, step: int, streams: list) -> None:
+    from safetensors.torch import save_file, save_model
+
+    _write_atomic(run / "model.safetensors", lambda p: save_model(model, str(p)))
+    tensors = {"rng.torch": torch.get_rng_state()}
+    for pid, st in opt.state_dict()["state"].items():  # pid: the parameter's index in param_groups order
+        for k, v in st.items():
+            tensors[f"{pid}.{k}"] = torch.as_tensor(v).detach().cpu().contiguous()
+    _write_atomic(run / "optimizer.safetensors", lambda p: save_file(tensors, str(p)))
+    state = {"step": step, "streams": [dataclasses.astuple(s) for s in streams]}
+    _write_atomic(run / "state.json", lambda p: p.write_text(json.dumps(state)))
+
+
+def _load_optimizer(run: Path, opt: torch.optim.Optimizer) -> None:
+    from safetensors.torch import load_file
+
+    tensors = load_file(str(run / "optimizer.safetensors"))
+    sd = opt.state_dict()
+    ids = [i for g in sd["param_groups"] for i in g["params"]]
+    state: dict = {}
+    for pid in ids:
+        keys = [k for k in tensors if k.startswith(f"{pid}.")]
+        if keys:
+            state[pid] = {k.split(".", 1)[1]: tensors[k] for k in keys}
+    sd["state"] = state
+    opt.load_state_dict(sd)
+    torch.set_rng_state(tensors["rng.torch"])
+
+
+def load_run(run: str | Path, map_location: str = "cpu") -> tuple[SkeletonModel, dict]:
+    """A trained model and its ``config.json`` from a run folder; one-line error if incomplete."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_model
+
+    run = Path(run)
+    cfg_path, weights = run / "config.json", run / "model.safetensors"
+    if not cfg_path.is_file() or not weights.is_file():
+        raise RigbenchError(f"{run}: not a training run (needs config.json and model.safetensors)")
+    try:
+        meta = json.loads(cfg_path.read_text())
+        mcfg = ModelConfig.from_dict({**meta["model"], "encoder_checkpoint": None})
+    except (ValueError, KeyError, TypeError) as err:
+        raise RigbenchError(f"{cfg_path}: unreadable run config ({err})") from err
+    model = SkeletonModel(mcfg)
+    try:
+        load_model(model, str(weights), device=map_location)
+    except (RuntimeError, OSError, SafetensorError) as err:
+        raise RigbenchError(f"{weights}: weights do not fit the run's config ({str(err).splitlines()[0]})") from err
+    return model.to(map_location), meta
+
+
+def _plot(run: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = [json.loads(x) for x in (run / "loss.jsonl").read_text().splitlines() if x.strip()]
+    if not lines:
+        return
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot([r["step"] for r in lines], [r["loss"] for r in lines], lw=1)
+    ax.set(xlabel="step", ylabel="training loss", yscale="log", title=run.name)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(run / "loss.png", dpi=110)
+    plt.close(fig)
+
+
+# -- the loop -------------------------------------------------------------------
+def _dist() -> tuple[int, int, bool]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1, False
+    import torch.distributed as dist
+
+    started = not dist.is_initialized()
+    if started:
+        dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), dist.get_world_size(), started
+
+
+def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | ModelConfig = "tiny", *,
+          resume: bool = False, device: str | None = None,
+          progress: Callable[[int, float], None] | None = None) -> TrainSummary:
+    """Train on ``data``'s split shards into ``run``; returns where it ended (see module doc)."""
+    import torch.distributed as dist
+
+    run = Path(run)
+    rank, world, started = _dist()
+    dev = device or (f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}" if torch.cuda.is_available() else "cpu")
+    cuda = dev.startswith("cuda")
+    tok = get_tokenizer(tcfg.tokenizer, bins=tcfg.bins)
+    if resume:
+        if not (run / "state.json").is_file():
+            raise RigbenchError(f"{run}: nothing to resume (no state.json); train without --resume first")
+        try:
+            meta = json.loads((run / "config.json").read_text())
+            mcfg = ModelConfig.from_dict(meta["model"])
+            saved = TrainConfig(**meta["train"])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise RigbenchError(f"{run}: unreadable config.json, cannot resume ({err})") from err
+        tcfg = dataclasses.replace(saved, steps=tcfg.steps)
+        tok = get_tokenizer(tcfg.tokenizer, bins=tcfg.bins)
+    else:
+        mcfg = get_config(model, vocab_size=tok.vocab.size) if isinstance(model, str) else model
+        if mcfg.vocab_size != tok.vocab.size:
+            raise RigbenchError(f"model vocab {mcfg.vocab_size} != tokenizer {tcfg.tokenizer!r} vocab {tok.vocab.size}")
+    files = split_files(data, tcfg.split)
+    torch.manual_seed(tcfg.seed)  # same initial weights on every rank
+    net = SkeletonModel(mcfg).to(dev)
+    opt = _optimizer(net, tcfg, fused=cuda)
+    step, positions = 0, [StreamState()] * world
+    if resume:
+        from safetensors.torch import load_model
+
+        load_model(net, str(run / "model.safetensors"), device=dev)
+        _load_optimizer(run, opt)
+        state = json.loads((run / "state.json").read_text())
+        step = int(state["step"])
+        positions = [StreamState(*s) for s in state["streams"]]
+        if len(positions) != world:
+            raise RigbenchError(f"{run}: saved with {len(positions)} ranks, resumed with {world}")
+    elif rank == 0:
+        run.mkdir(parents=True, exist_ok=True)
+        meta = {"model": mcfg.to_dict(), "train": dataclasses.asdict(tcfg),
+                "tokenizer": {"name": tcfg.tokenizer, "bins": tcfg.bins}, "data": str(data),
+                "created_by": f"rigbench {__version__}", "world_size": world}
+        (run / "config.json").write_text(json.dumps(meta, indent=2))
+        (run / "loss.jsonl").write_text("")
+    if rank == 0 and resume:  # drop log lines past the checkpoint: the resumed run rewrites them
+        kept = [x for x in (run / "loss.jsonl").read_text().splitlines() if x.strip() and json.loads(x)["step"] <= step]
+        (run / "loss.jsonl").write_text("".join(x + "\n" for x in kept))
+    stream = ShardStream(files, tok, n_points=mcfg.n_points, block_size=mcfg.block_size, seed=tcfg.seed,
+                         rank=rank, world=world, aug=Augment() if tcfg.augment else Augment.none())
+    ddp = world > 1
+    model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[dev] if cuda else None) if ddp else net
+    batches = stream.batches(tcfg.batch_size, positions[rank], pool=tcfg.bucket)
+    pos = positions[rank]
+    tokens, loss_v, t0 = 0, float("nan"), time.perf_counter()
+    model.train()
+    while step < tcfg.steps:
+        batch, pos = next(batches)
+        batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
+        lr = lr_at(step, tcfg)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=cuda):
+            _, loss, parts = model(batch["points"], batch["normals"], batch["cls"], batch["n_joints"],
+                                   batch["idx"], batch["targets"])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        norm = torch.nn.utils.clip_grad_norm_(net.parameters(), tcfg.grad_clip)
+        opt.step()
+        step += 1
+        tokens += int((batch["targets"] >= 0).sum()) * world
+        loss_v = float(loss.detach())
+        if ddp:
+            t = torch.tensor([loss_v], device=dev)
+            dist.all_reduce(t)
+            loss_v = float(t) / world
+        if rank == 0 and (step % tcfg.log_every == 0 or step == tcfg.steps):
+            rec = {"step": step, "loss": loss_v, "lm": float(parts["lm"]), "aux": float(parts["aux"]), "lr": lr,
+                   "grad_norm": float(norm), "tokens": tokens, "elapsed_s": round(time.perf_counter() - t0, 3)}
+            with (run / "loss.jsonl").open("a") as f:
+                f.write(json.dumps(rec) + "\n")
+        if step % tcfg.ckpt_every == 0 or step == tcfg.steps:
+            everyone = [pos] * world
+            if ddp:
+                dist.all_gather_object(everyone, pos)
+            if rank == 0:
+                _save(run, net, opt, step, everyone)
+                _plot(run)
+        if progress is not None and rank == 0:
+            progress(step, loss_v)
+    if ddp:
+        dist.barrier()
+    if started:
+        dist.destroy_process_group()
+    return TrainSummary(run, step, loss_v, tokens, time.perf_counter() - t0, stream.skipped, net)

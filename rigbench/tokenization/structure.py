@@ -1,0 +1,255 @@
+"""Semantic classes from topology and geometry alone (no names): the shared tree tools.
+
+The main body is the chain structure from the root through the spine and
+the limbs; auxiliary chains hang off it. Bodies are found by shape in the
+canonical frame (Y up; characters face +Z, so +X is the character's left;
+a skeleton mirror-symmetric across Z instead faces +X). The per-body rules
+live in ``structure_humanoid`` (humanoids) and ``structure_animal``
+(tetrapods, birds, aquatic creatures, props); this module holds the tree
+helpers they share, ``body_plan`` (shape features for category inference)
+and ``structural_classes``, the entry point. Everything is a heuristic:
+``labels.RuleLabeler`` lets bone names override it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["body_plan", "lateral_axes", "structural_classes", "symmetry_axis"]
+
+_PAW = 0.4         # an animal's leg chain ends this low (rigs often stop at the knee or hock)
+
+
+class _Tree:
+    """Children lists and subtree extents of a topologically ordered tree."""
+
+    def __init__(self, joints: np.ndarray, parents: np.ndarray) -> None:
+        self.p = joints
+        self.parents = parents
+        n = len(parents)
+        self.children: list[list[int]] = [[] for _ in range(n)]
+        for k in range(1, n):
+            self.children[parents[k]].append(k)
+        self.min_y = joints[:, 1].copy()
+        self.max_y = joints[:, 1].copy()
+        self.size = np.ones(n, np.int64)
+        for k in range(n - 1, 0, -1):  # parents[k] < k: children are folded in first
+            q = parents[k]
+            self.min_y[q] = min(self.min_y[q], self.min_y[k])
+            self.max_y[q] = max(self.max_y[q], self.max_y[k])
+            self.size[q] += self.size[k]
+
+    def subtree(self, k: int) -> list[int]:
+        out, stack = [], [k]
+        while stack:
+            j = stack.pop()
+            out.append(j)
+            stack.extend(self.children[j])
+        return out
+
+    def chain_to(self, top: int, leaf: int) -> list[int]:
+        path = [leaf]
+        while path[-1] != top:
+            path.append(int(self.parents[path[-1]]))
+        return path[::-1]
+
+
+def _asymmetry(joints: np.ndarray, axis: int) -> float:
+    """Mean distance from each joint, mirrored across ``axis`` about the median, to the nearest joint."""
+    from scipy.spatial import cKDTree
+
+    mirrored = joints.copy()
+    mirrored[:, axis] = 2 * np.median(joints[:, axis]) - mirrored[:, axis]
+    return float(cKDTree(joints).query(mirrored)[0].mean())
+
+
+def symmetry_axis(joints: np.ndarray) -> int | None:
+    """0 (X) or 2 (Z): the horizontal axis the joints are clearly more mirror-symmetric across; None if neither."""
+    scale = max(float(np.ptp(joints, axis=0).max()), 1e-12)
+    ax, az = _asymmetry(joints, 0), _asymmetry(joints, 2)
+    return None if abs(ax - az) <= 0.02 * scale else (0 if ax < az else 2)
+
+
+def lateral_axes(joints: np.ndarray, humanoid: bool, symmetry: int | str | None = "auto") -> tuple[int, int, float]:
+    """(lateral axis, forward axis, sign) among X and Z.
+
+    Lateral is the axis the skeleton is mirror-symmetric across (left and right
+    limbs, wings, fins; ``symmetry`` passes a precomputed ``symmetry_axis``);
+    when X and Z are about equally symmetric, the widest horizontal axis for
+    humanoids (arms) and the other for the rest (body length). ``sign`` makes
+    +lateral the character's left: +1 for X (facing +Z), -1 for Z (facing +X).
+    """
+    spread = np.ptp(joints, axis=0)
+    wide = 0 if spread[0] >= spread[2] else 2
+    lat = wide if humanoid else 2 - wide
+    sym = symmetry_axis(joints) if symmetry == "auto" else symmetry
+    if sym is not None:
+        lat = int(sym)
+    return lat, 2 - lat, 1.0 if lat == 0 else -1.0
+
+
+def _segment(chain: list[int], y: np.ndarray, names: tuple[str, str, str, str, str]) -> dict[int, str]:
+    """Classes of a limb chain top -> bottom: (girdle, upper, lower, foot, toe) by height.
+
+    The foot is the first joint near the chain's bottom; what follows it are toes;
+    the girdle (shoulder) is only used when three joints precede the foot.
+    """
+    girdle, upper, lower, end, toe = names
+    out: dict[int, str] = {}
+    top, bottom = y[chain[0]], y[chain[-1]]
+    drop = max(top - bottom, 1e-9)
+    foot = next((i for i, k in enumerate(chain) if y[k] <= bottom + 0.15 * drop), len(chain) - 1)
+    foot = max(foot, min(2, len(chain) - 1))
+    start = 0
+    if girdle and foot >= 3:
+        out[chain[0]] = girdle
+        start = 1
+    mid = y[chain[start]] - 0.3 * (y[chain[start]] - y[chain[foot]])  # knees sit 35-50% down
+    for i in range(start, foot):
+        out[chain[i]] = upper if (i == start or y[chain[i]] > mid) else lower
+    if foot == len(chain) - 1 and len(chain) >= 2 and foot - start <= 1:
+        out[chain[foot]] = lower if foot == start else end
+    out.setdefault(chain[foot], end)
+    for i in range(foot + 1, len(chain)):
+        out[chain[i]] = toe
+    return out
+
+
+def _ground_legs(tree: _Tree) -> list[tuple[int, int]]:
+    """(leg top, foot leaf) of every chain that drops to the ground on its own."""
+    n = len(tree.parents)
+    y = tree.p[:, 1]
+    y0, height = y.min(), max(y.max() - y.min(), 1e-9)
+    extent = max(float(np.ptp(tree.p, axis=0).max()), 1e-9)
+    ground = [k for k in range(n) if not tree.children[k] and y[k] < y0 + _PAW * height]
+    ground_set = set(ground)
+    count = np.zeros(n, np.int64)
+    for g in ground:
+        k = g
+        while k >= 0:
+            count[k] += 1
+            k = int(tree.parents[k])
+    legs: dict[int, int] = {}
+    for g in ground:
+        k = g
+        q = int(tree.parents[k])
+        if q > 0 and all(c in ground_set for c in tree.children[q]):
+            k = q  # several toes on one foot: the foot is the leg's end
+        while tree.parents[k] > 0 and count[tree.parents[k]] == count[k]:
+            k = int(tree.parents[k])
+        chain = tree.chain_to(k, g)
+        length = float(np.linalg.norm(np.diff(tree.p[chain], axis=0), axis=1).sum()) if len(chain) > 1 else 0.0
+        # A leg is long next to the body: a fish's fin rays pointing down are not legs.
+        if k != 0 and y[k] - y[g] > 0.25 * height and len(chain) >= 2 and length > 0.1 * extent:
+            if k not in legs or y[g] < y[legs[k]]:
+                legs[k] = g
+    return sorted(legs.items())
+
+
+def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
+    """Shape features for category inference: ``biped`` (1 when two legs and two arms
+    are found as for a humanoid), ``legs`` (chains dropping to the ground), ``wide``
+    (side chains reaching far sideways off the longest path), ``fan`` (+1: three or
+    more legs, and nothing else of size, leave one joint and spread out, like
+    tentacles; -1: they hang side by side, like ropes; 0 otherwise), ``branching``
+    (joints with two or more children)."""
+    joints = np.asarray(joints, dtype=np.float64)
+    tree = _Tree(joints, np.asarray(parents))
+    sym = symmetry_axis(joints)
+    lat_axis, fwd_axis, sign = lateral_axes(joints, True, sym)
+    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
+    from .structure_humanoid import humanoid_classes
+
+    hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
+    y = joints[:, 1]
+    height = max(float(np.ptp(y)), 1e-9)
+    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
+    arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
+    # Two legs close together under arms that sit well above them: not a quadruped's
+    # front and hind legs seen from the side.
+    biped = (len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
+             and min(y[arms]) > max(y[hips]) + 0.15 * height)
+    legs = _ground_legs(tree)
+    allowed = np.ones(len(parents), bool)
+    for top, _ in legs:
+        allowed[tree.subtree(top)] = False
+    path = set(_longest_path(tree, allowed, np.eye(3)[2 - lat_axis] + [0, 0.5, 0]))
+    lat_axis, _, _ = lateral_axes(joints, False, sym)
+    latq = joints[:, lat_axis] - np.median(joints[:, lat_axis])
+    extent = max(float(np.ptp(joints, axis=0).max()), 1e-9)
+    wide = sum(1 for k in range(1, len(parents)) if allowed[k] and k not in path and tree.parents[k] in path
+               and max(abs(latq[j]) for j in tree.subtree(k)) > 0.25 * extent)
+    hubs = {int(tree.parents[t]) for t, _ in legs}
+    fan = 0
+    hub = next(iter(hubs)) if len(hubs) == 1 else -1
+    others = [c for c in tree.children[hub] if c not in {t for t, _ in legs} and tree.size[c] >= 3] if hub >= 0 else []
+    if len(legs) >= 3 and hub >= 0 and not others:
+        # Every "leg" leaves one joint: tentacles fan out from it, ropes hang side by side.
+        tops = joints[[t for t, _ in legs]][:, [0, 2]]
+        tips = joints[[g for _, g in legs]][:, [0, 2]]
+        fan = 1 if np.ptp(tips, axis=0).max() > 2 * np.ptp(tops, axis=0).max() + 1e-9 else -1
+    return {"biped": int(biped), "legs": len(legs), "wide": wide, "fan": fan,
+            "branching": sum(len(c) >= 2 for c in tree.children)}
+
+
+def _longest_path(tree: _Tree, allowed: np.ndarray, weight: np.ndarray | None = None) -> list[int]:
+    """Longest (bone-length weighted) path through the allowed joints, as a list of joints.
+
+    ``weight``: (3,) per-axis factors on bone vectors; a zero lateral factor keeps
+    sideways chains (a bird's wings) from winning over the head-to-tail body.
+    """
+    weight = np.ones(3) if weight is None else np.asarray(weight, float)
+    n = len(tree.parents)
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for k in range(1, n):
+        q = int(tree.parents[k])
+        if allowed[k] and allowed[q]:
+            adj[k].append(q)
+            adj[q].append(k)
+
+    def far(src: int) -> tuple[int, dict[int, int]]:
+        dist, prev, stack = {src: 0.0}, {src: -1}, [src]
+        while stack:
+            u = stack.pop()
+            for v in adj[u]:
+                if v not in dist:
+                    dist[v] = dist[u] + float(np.linalg.norm((tree.p[u] - tree.p[v]) * weight))
+                    prev[v] = u
+                    stack.append(v)
+        end = max(dist, key=lambda k: (dist[k], -k))
+        return end, prev
+
+    start = next(k for k in range(n) if allowed[k])
+    a, _ = far(start)
+    b, prev = far(a)
+    path = [b]
+    while prev[path[-1]] != -1:
+        path.append(prev[path[-1]])
+    return path  # b ... a
+
+
+def structural_classes(joints: np.ndarray, parents: np.ndarray, category: str) -> list[str]:
+    """Per-joint semantic class from shape alone.
+
+    joints: (J, 3) float64 positions (any frame with Y up); parents: (J,) int32
+    topologically ordered. category: one of DESIGN's categories; "humanoid"
+    gives humanoid classes, anything else tetrapod classes. Returns J class names.
+    """
+    joints = np.asarray(joints, dtype=np.float64)
+    parents = np.asarray(parents)
+    tree = _Tree(joints, parents)
+    humanoid = category == "humanoid"
+    lat_axis, fwd_axis, sign = lateral_axes(joints, humanoid)
+    centre = np.median(joints[:, lat_axis])
+    lat = sign * (joints[:, lat_axis] - centre)
+    fwd = joints[:, fwd_axis]
+    from .structure_animal import animal_classes, prop_classes  # both build on this module's helpers
+    from .structure_humanoid import humanoid_classes
+
+    if humanoid:
+        labels = humanoid_classes(tree, lat, fwd)
+    elif category in ("tetrapod", "bird", "aquatic"):
+        labels = animal_classes(tree, lat, fwd, lat_axis, category)
+    else:
+        labels = list(prop_classes(tree))
+    return [cls or "spine" for cls in labels]

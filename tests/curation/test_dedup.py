@@ -1,0 +1,80 @@
+"""Exact and near-duplicate keys."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from rigbench.curation.dedup import content_hash, descriptor, fingerprint, group_ids
+from rigbench.curation.loaders import asset_id_of
+from rigbench.skeleton import RiggedAsset, Skeleton, SkinWeights
+from tests.curation.test_filters import figure
+
+
+def test_content_hash_is_the_asset_id():
+    assert content_hash(b"abc") == asset_id_of(b"abc")
+    assert content_hash(b"abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+
+
+def _reorder(a: RiggedAsset, seed: int) -> RiggedAsset:
+    """Same asset with shuffled vertices, faces and joints (and renamed joints)."""
+    rng = np.random.default_rng(seed)
+    vp = rng.permutation(len(a.vertices))
+    inv = np.argsort(vp)
+    faces = inv[a.faces][rng.permutation(len(a.faces))]
+    sk = a.skeleton
+    jp = np.concatenate([[0], 1 + rng.permutation(sk.n_joints - 1)])
+    jinv = np.argsort(jp)
+    parents = np.where(sk.parents[jp] < 0, -1, jinv[np.maximum(sk.parents[jp], 0)])
+    skel = Skeleton.from_parents(sk.joints[jp], parents, [f"bone{k}" for k in range(sk.n_joints)])
+    skin = SkinWeights(inv[a.skin.vertex], a.skin.joint, a.skin.weight)  # joint ids unused by the fingerprint
+    return dataclasses.replace(a, vertices=a.vertices[vp], faces=faces, skeleton=skel, skin=skin,
+                               normalization=None)
+
+
+def _transform(a: RiggedAsset, scale: float, shift, noise: float, seed: int) -> RiggedAsset:
+    rng = np.random.default_rng(seed)
+    v = a.vertices * scale + shift + rng.normal(0, noise, a.vertices.shape)
+    j = a.skeleton.joints * scale + shift + rng.normal(0, noise, a.skeleton.joints.shape)
+    return dataclasses.replace(a, vertices=v, skeleton=dataclasses.replace(a.skeleton, joints=j),
+                               normalization=None)
+
+
+def test_same_asset_reexported_gets_the_same_fingerprint():
+    a = figure()
+    fp = fingerprint(a)
+    assert fp.startswith("fp1-J6-")
+    assert fingerprint(_reorder(a, 0)) == fp
+    assert fingerprint(_transform(a, 100.0, (3, -2, 7), 0.0, 0)) == fp  # cm, moved
+    assert fingerprint(_transform(a, 1.0, (0, 0, 0), 1e-4, 1)) == fp  # float noise
+    assert fingerprint(_transform(_reorder(a, 2), 0.01, (1, 1, 1), 1e-6, 2)) == fp
+
+
+def test_different_assets_get_different_fingerprints():
+    a = figure()
+    others = [
+        figure(leaf=(0.0, 0.6, 0.0)),  # head moved by 12% of the size
+        _transform(a, 1.0, 0, 0.0, 0),  # control: identical
+    ]
+    assert fingerprint(others[0]) != fingerprint(a)
+    assert fingerprint(others[1]) == fingerprint(a)
+    # Stretch the mesh along z: shape differs.
+    v = a.vertices * [1, 1, 3]
+    assert fingerprint(dataclasses.replace(a, vertices=v, normalization=None)) != fingerprint(a)
+    # One more joint: differs in the topology part.
+    sk = a.skeleton
+    more = Skeleton(np.concatenate([sk.joints, [[0, 0.95, 0]]]), np.append(sk.parents, 2), (*sk.names, "top"))
+    assert fingerprint(dataclasses.replace(a, skeleton=more)) != fingerprint(a)
+
+
+def test_descriptor_values():
+    d = descriptor(figure())
+    assert d.shape == (20,) and d.dtype == np.int64
+    assert d[:4].tolist() == [6, 2, 1, 4]  # joints, leaves, branching joints, depth
+
+
+def test_group_ids_are_shared_and_stable():
+    ids = group_ids(["fp1-a", "fp1-b", "fp1-a"])
+    assert ids[0] == ids[2] != ids[1]
+    assert group_ids(["fp1-b"]) == [ids[1]]  # independent of the other inputs

@@ -1,0 +1,73 @@
+"""Mesh geometry: welding, components, point-to-triangle distances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rigbench.curation.mesh import (
+    component_bboxes,
+    mesh_components,
+    point_triangle_distance,
+    points_surface_distance,
+    vertex_areas,
+)
+from tests.curation.test_filters import box
+
+TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+
+
+@pytest.mark.parametrize(("p", "d"), [
+    ((0.2, 0.2, 0.5), 0.5),  # above the interior
+    ((-1, 0, 0), 1.0),  # vertex A region
+    ((2, -1, 0), np.sqrt(2)),  # vertex B region
+    ((0.5, -2, 0), 2.0),  # edge AB
+    ((1, 1, 0), np.sqrt(0.5)),  # edge BC
+    ((-0.5, 0.5, 1), np.sqrt(1.25)),  # edge AC, off plane
+])
+def test_point_triangle_distance_regions(p, d):
+    got = point_triangle_distance(np.array([p], float), TRI[:1], TRI[1:2], TRI[2:3])
+    assert got[0] == pytest.approx(d, abs=1e-12)
+
+
+def test_point_triangle_distance_matches_dense_sampling():
+    rng = np.random.default_rng(0)
+    a, b, c, p = (rng.normal(size=(50, 3)) for _ in range(4))
+    c[::10] = (a[::10] + b[::10]) / 2  # degenerate (collinear) triangles
+    got = point_triangle_distance(p, a, b, c)
+    uv = rng.random((20000, 2))
+    uv[uv.sum(1) > 1] = 1 - uv[uv.sum(1) > 1]
+    for i in range(50):
+        q = a[i] + uv[:, :1] * (b[i] - a[i]) + uv[:, 1:] * (c[i] - a[i])
+        ref = np.linalg.norm(q - p[i], axis=1).min()
+        assert got[i] <= ref + 1e-9 and ref - got[i] < 0.05
+
+
+def test_components_weld_split_seams():
+    v1, f1 = box((0, 0, 0), (1, 1, 1))
+    v2, f2 = box((5, 0, 0), (1, 1, 1))
+    # Split the first box along a seam: duplicate its vertices for half of its faces.
+    v = np.concatenate([v1, v1 + 1e-9, v2])
+    f = np.concatenate([f1[:6], f1[6:] + 8, f2 + 16])
+    comp, n = mesh_components(v, f, tol=1e-6)
+    assert n == 2 and (comp[:16] == 0).all() and (comp[16:] == 1).all()
+    lo, hi = component_bboxes(v, comp, n)
+    np.testing.assert_allclose(lo[1], [4.5, -0.5, -0.5])
+    np.testing.assert_allclose(hi[0], [0.5, 0.5, 0.5])
+    comp, n = mesh_components(np.concatenate([v, [[9, 9, 9]]]), f, tol=1e-6)
+    assert comp[-1] == -1  # unused vertex: no component
+
+
+def test_surface_distance_with_tolerance_and_exact():
+    v, f = box((0, 0, 0), (1, 1, 1))
+    pts = np.array([[0, 0, 0], [0, 0, 2.5], [0.9, 0.9, 0]])
+    exact, face = points_surface_distance(pts, v, f)
+    np.testing.assert_allclose(exact, [0.5, 2.0, np.hypot(0.4, 0.4)], atol=1e-12)
+    assert (face >= 0).all()
+    tol, _ = points_surface_distance(pts, v, f, within=0.6)
+    assert tol[0] == pytest.approx(0.5) and tol[1] > 0.6 and tol[2] == pytest.approx(np.hypot(0.4, 0.4))
+
+
+def test_vertex_areas_sum_to_surface_area():
+    v, f = box((0, 0, 0), (1, 2, 3))
+    assert vertex_areas(v, f).sum() == pytest.approx(2 * (2 + 3 + 6))

@@ -1,0 +1,66 @@
+"""Surface sampling: area weighting, determinism, normals, degenerate meshes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rigbench.curation.sampling import sample_surface, seed_for
+from rigbench.errors import DegenerateMeshError
+
+# Two triangles in the z=0 plane: a big one (area 2) and a small one (area 0.5), far apart.
+V = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [10, 0, 0], [11, 0, 0], [10, 1, 0]], float)
+F = np.array([[0, 1, 2], [3, 4, 5]])
+
+
+def test_shapes_dtypes_and_points_on_triangles():
+    p, n = sample_surface(V, F, n=4000, seed=1)
+    assert p.shape == n.shape == (4000, 3) and p.dtype == n.dtype == np.float32
+    big = p[:, 0] < 5
+    # Points lie inside their triangle: x, y >= 0 and x + y <= 2 (big) / (x-10) + y <= 1 (small).
+    assert (p[big, 0] + p[big, 1] <= 2 + 1e-5).all() and (p[:, 1] >= -1e-6).all()
+    assert ((p[~big, 0] - 10) + p[~big, 1] <= 1 + 1e-5).all()
+    # Area-weighted: 2 / 2.5 = 80% on the big triangle (binomial sd ~0.6%).
+    assert abs(big.mean() - 0.8) < 0.025
+    np.testing.assert_allclose(n, np.tile([0, 0, 1], (4000, 1)))
+
+
+def test_uniform_within_a_triangle():
+    p, _ = sample_surface(V[:3], F[:1], n=20000, seed=3)
+    # Centroid of the triangle (0,0),(2,0),(0,2) is (2/3, 2/3).
+    np.testing.assert_allclose(p[:, :2].mean(axis=0), [2 / 3, 2 / 3], atol=0.02)
+
+
+def test_deterministic_and_seeded():
+    a = sample_surface(V, F, n=100, seed=7)
+    b = sample_surface(V, F, n=100, seed=7)
+    c = sample_surface(V, F, n=100, seed=8)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+    # Pinned values: a change of generator or algorithm must be deliberate.
+    p, _ = sample_surface(V, F, n=2, seed=0)
+    np.testing.assert_allclose(p, PINNED, atol=1e-6)
+
+
+# sample_surface(V, F, n=2, seed=0) as first computed (PCG64 doubles are the
+# same on every platform, so this holds everywhere).
+PINNED = np.array([[0.081947, 0.033055, 0.0], [0.37346, 0.174489, 0.0]])
+
+
+def test_zero_area_faces_never_sampled():
+    v = np.concatenate([V[:3], [[5, 5, 5]]])
+    f = np.array([[3, 3, 3], [0, 1, 2], [0, 0, 1]])  # zero-area faces first and last
+    p, n = sample_surface(v, f, n=1000, seed=0)
+    assert (p[:, 2] == 0).all() and np.allclose(np.linalg.norm(n, axis=1), 1)
+
+
+@pytest.mark.parametrize(("v", "f"), [(V, np.zeros((0, 3), int)), (V[:3] * [1, 0, 0], F[:1])])
+def test_degenerate_meshes_raise_a_typed_error(v, f):
+    with pytest.raises(DegenerateMeshError) as err:
+        sample_surface(v, f, n=10)
+    assert err.value.code == "degenerate_mesh"
+
+
+def test_seed_from_asset_id():
+    assert seed_for("00000000000a" + "f" * 52) == 10
+    assert seed_for("ff" * 32, salt=1) == 2**48

@@ -1,0 +1,113 @@
+"""Shard, manifest and index writing; the results cache; the dataset reader."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rigbench.curation.cache import ResultCache, row_batch
+from rigbench.curation.dataset import open_dataset
+from rigbench.curation.shards import ROW_GROUP_ROWS, parse_size, write_index, write_manifest, write_shards
+from rigbench.curation.work import FileResult, WorkConfig
+from rigbench.errors import RigbenchError
+from rigbench.schema import MANIFEST_SCHEMA, SHARD_SCHEMA
+
+
+def fake_row(k: int, n_points: int = 16) -> dict:
+    rng = np.random.default_rng(k)
+    j = 6
+    return {
+        "asset_id": f"{k:064x}", "format": "gltf", "category": "humanoid", "category_confidence": 0.5,
+        "category_source": "inferred", "n_joints": j, "joints": rng.random((j, 3)) - 0.5,
+        "parents": np.array([-1, 0, 1, 2, 3, 4], np.int32), "names": [f"j{i}" for i in range(j)],
+        "labels": None, "groups": None, "vertices": rng.random((8, 3)) - 0.5,
+        "faces": np.array([[0, 1, 2], [2, 3, 4]], np.int32), "skin_vertex": np.arange(8, dtype=np.int32),
+        "skin_joint": np.zeros(8, np.int32), "skin_weight": np.ones(8, np.float32), "center": [0.0, 1.0, 0.0],
+        "scale": 1.8, "points": rng.random((n_points, 3)) - 0.5, "normals": rng.random((n_points, 3)),
+        "n_trees": 1, "flags": ["unused_joints"], "warnings": [],
+    }
+
+
+def test_row_batch_matches_the_shard_schema_and_values():
+    row = fake_row(1)
+    batch = row_batch(row, source="a/b.glb", group_id="g")
+    assert batch.schema.equals(SHARD_SCHEMA, check_metadata=True)
+    got = batch.to_pylist()[0]
+    assert got["source"] == "a/b.glb" and got["group_id"] == "g" and got["labels"] is None
+    np.testing.assert_allclose(np.array(got["joints"]), row["joints"], rtol=1e-6)
+    assert got["faces"] == [[0, 1, 2], [2, 3, 4]]
+
+
+def test_cache_round_trip_and_key_depends_on_config(tmp_path):
+    cache = ResultCache(tmp_path, WorkConfig().key())
+    r = FileResult("x.glb", "c" * 64, "accepted", asset_id="c" * 64, n_joints=6, row=fake_row(2))
+    cache.put(r)
+    got = cache.get("c" * 64)
+    assert got.status == "accepted" and got.n_joints == 6 and got.row_bytes > 0 and got.row is None
+    table = cache.row("c" * 64)
+    assert table.num_rows == 1 and table.schema.equals(SHARD_SCHEMA, check_metadata=True)
+    assert cache.get("d" * 64) is None
+    (cache.dir / ("e" * 64 + ".arrow")).write_bytes(b"half a file")
+    assert cache.get("e" * 64) is None  # damaged entries are recomputed, not trusted
+    assert WorkConfig(min_joints=5).key() != WorkConfig(min_joints=6).key()
+    assert WorkConfig().key() == WorkConfig().key()
+
+
+def _write(out, n, target):
+    import pyarrow as pa
+
+    rows = [(row_batch(fake_row(k)).nbytes, (lambda k=k: pa.Table.from_batches([row_batch(fake_row(k), f"f{k}", "g")])))
+            for k in range(n)]
+    return write_shards(out, rows, target)
+
+
+def test_shards_split_by_size_small_row_groups_and_identical_bytes(tmp_path):
+    one = row_batch(fake_row(0)).nbytes
+    entries = _write(tmp_path / "a", 70, target=one * 40)
+    assert [e["rows"] for e in entries] == [40, 30]
+    assert [e["path"] for e in entries] == ["shards/data-00000.parquet", "shards/data-00001.parquet"]
+    meta = pq.ParquetFile(tmp_path / "a" / entries[0]["path"]).metadata
+    assert max(meta.row_group(i).num_rows for i in range(meta.num_row_groups)) == ROW_GROUP_ROWS
+    table = pq.read_table(tmp_path / "a" / entries[0]["path"])
+    assert table.schema.equals(SHARD_SCHEMA, check_metadata=True)
+    assert table.column("source").to_pylist()[:2] == ["f0", "f1"]
+    again = _write(tmp_path / "b", 70, target=one * 40)
+    assert [e["sha256"] for e in again] == [e["sha256"] for e in entries]
+    # A smaller rerun into the same folder removes the shard it no longer writes.
+    fewer = _write(tmp_path / "a", 10, target=one * 40)
+    assert len(fewer) == 1 and not (tmp_path / "a" / "shards" / "data-00001.parquet").exists()
+
+
+def test_open_dataset_checks_the_index(tmp_path):
+    with pytest.raises(RigbenchError, match="no such dataset folder"):
+        open_dataset(tmp_path / "nope")
+    entries = _write(tmp_path, 3, target=1 << 30)
+    manifest = write_manifest(tmp_path, [{"path": "b", "status": "rejected", "reason": "x"},
+                                         {"path": "a", "status": "accepted"}])
+    with pytest.raises(RigbenchError, match=f"{tmp_path}: not a complete rigbench dataset"):
+        open_dataset(tmp_path)
+    write_index(tmp_path, {"inputs": 2}, entries, manifest)
+    ds = open_dataset(tmp_path, verify=True)
+    assert ds.table(columns=["asset_id"]).num_rows == 3
+    assert [r["n_joints"] for r in ds.rows(columns=["n_joints"])] == [6, 6, 6]
+    m = ds.manifest()
+    assert m.schema.equals(MANIFEST_SCHEMA) and m.column("path").to_pylist() == ["a", "b"]
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert index["kind"] == "curated" and index["schema_version"] == 1 and index["files"][0]["rows"] == 3
+    (tmp_path / entries[0]["path"]).write_bytes(b"truncated")
+    with pytest.raises(RigbenchError, match=r"half-written dataset: shards/data-00000\.parquet has 9 bytes"):
+        open_dataset(tmp_path)
+
+
+@pytest.mark.parametrize(("text", "value"), [("256MB", 256 << 20), ("1.5GiB", 3 << 29), ("4096", 4096),
+                                             ("2k", 2048)])
+def test_parse_size(text, value):
+    assert parse_size(text) == value
+
+
+def test_parse_size_rejects_garbage():
+    with pytest.raises(ValueError, match="not a size"):
+        parse_size("lots")
