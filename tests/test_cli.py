@@ -54,3 +54,22 @@ def test_user_errors_are_one_line(capsys, argv, needle):
 def test_help_has_example(capsys):
     assert main(["inspect", "--help"]) == 0
     assert "Example: rigbench inspect" in capsys.readouterr().out
+
+
+def test_main_job_curates_the_embedded_sample(tmp_path, monkeypatch, capsys):
+    import pyarrow.parquet as pq
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["curate", "--workers", "1"]) == 0
+    out = tmp_path / "rigbench-sample"
+    assert (out / "index.json").is_file()
+    rows = pq.read_table(out / "manifest.parquet").to_pylist()
+    rejected = {r["reason"] for r in rows if r["status"] == "rejected"}
+    assert rejected == {"terminal_outside_mesh", "too_few_joints", "multiple_roots"}  # the sample's defects
+    assert sum(r["status"] == "accepted" for r in rows) == 21
+    assert "21 accepted" in capsys.readouterr().out
+
+
+def test_curate_needs_out_when_raw_given(tmp_path, capsys):
+    assert main(["curate", str(tmp_path)]) == 1
+    assert "missing argument OUT" in capsys.readouterr().err

@@ -11,8 +11,10 @@ __all__ = ["register"]
 
 
 def curate(
-    raw: Annotated[Path, typer.Argument(help="Folder of raw rigged files (walked recursively).")],
-    out: Annotated[Path, typer.Argument(help="Dataset folder to write; an earlier run there is resumed.")],
+    raw: Annotated[Path | None, typer.Argument(help="Folder of raw rigged files (walked recursively; "
+                                                    "default: the embedded 24-asset sample).")] = None,
+    out: Annotated[Path | None, typer.Argument(help="Dataset folder to write; an earlier run there is resumed "
+                                                    "(default: ./rigbench-sample when RAW is not given).")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).", min=1)] = None,
     timeout: Annotated[float, typer.Option(help="Seconds per file before its worker is killed (0: none).",
                                            min=0)] = 120.0,
@@ -32,6 +34,9 @@ def curate(
     Writes OUT/shards/*.parquet, OUT/manifest.parquet (every file, with its reason), OUT/report.md|html
     and OUT/index.json (last). Rerunning resumes: finished files are skipped by content hash.
 
+    With no RAW, curates the embedded sample (humanoids, animals, props in every format, three with
+    defects) into ./rigbench-sample.
+
     Example: rigbench curate raw/ out/ --workers 8 --min-joints 5
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -42,6 +47,13 @@ def curate(
     from ..curation.work import WorkConfig
     from ..errors import RigbenchError
 
+    if raw is None:
+        from ..sample import sample_dir
+
+        raw, out = sample_dir(), out or Path("rigbench-sample")
+        typer.echo(f"no RAW given: curating the embedded sample {raw} into {out}")
+    elif out is None:
+        raise RigbenchError("missing argument OUT: the dataset folder to write (rigbench curate RAW OUT)")
     if executor not in ("local", "ray"):
         raise RigbenchError(f"--executor must be local or ray, got {executor!r}")
     try:

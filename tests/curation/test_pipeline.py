@@ -236,8 +236,6 @@ def test_resume_after_kill_9_gives_identical_shards(corpus, tmp_path):
     assert a == b
 
 
-@pytest.mark.skipif(not os.environ.get("RIGBENCH_RAY_TESTS"),
-                    reason="starting Ray takes ~10-20 s: set RIGBENCH_RAY_TESTS=1 to run")
 def test_ray_executor_writes_the_same_shards(corpus, tmp_path):
     ray = pytest.importorskip("ray", reason="ray is an optional extra: pip install 'rigbench[ray]'")
     raw = make_raw(tmp_path / "raw", {"khronos/CesiumMan.glb": None, "khronos/RiggedFigure.glb": None,
