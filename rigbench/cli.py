@@ -37,10 +37,12 @@ COMMAND_MODULES = (
     "curate",
     "export",
     "inspect",
+    "label",
     "leaderboard",
     "score",
     "split",
     "synth",
+    "tokenize",
     "train",  # train + predict (rigbench.models; needs the train extra)
 )
 for _name in COMMAND_MODULES:

@@ -21,6 +21,7 @@ __all__ = [
     "SPLIT_SCHEMA",
     "STATUSES",
     "SYNTH_MANIFEST_SCHEMA",
+    "TOKEN_SCHEMA",
     "results_schema",
 ]
 
@@ -152,6 +153,21 @@ SYNTH_MANIFEST_SCHEMA = pa.schema(
         pa.field("expected_reason", pa.string()),  # the reason code curation must give, null: accept
         pa.field("posed", pa.bool_(), nullable=False),  # the file's current pose is not the bind pose
         pa.field("labels", pa.list_(pa.string()), nullable=False),  # (J,) semantic class per joint
+    ],
+    metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
+)
+
+
+# Token shards (``rigbench tokenize OUT --write``): ``OUT/tokens/<scheme>-<bins>/tokens-*.parquet``,
+# one row per encodable asset; ids fit int16 (tokenizers cap bins at 32,000).
+TOKEN_SCHEMA = pa.schema(
+    [
+        pa.field("asset_id", pa.string(), nullable=False),
+        pa.field("split", pa.string()),  # train | val | test; null when read from the curated shards
+        pa.field("category", pa.string(), nullable=False),
+        pa.field("n_joints", pa.int32(), nullable=False),
+        pa.field("n_tokens", pa.int32(), nullable=False),
+        pa.field("tokens", pa.list_(pa.int16()), nullable=False),  # (T,) BOS ... EOS
     ],
     metadata={"rigbench_schema_version": str(SCHEMA_VERSION)},
 )

@@ -1,0 +1,92 @@
+"""``rigbench label OUT`` (label a curated dataset in place) and ``rigbench label FILE [--json]``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register"]
+
+
+def label(
+    path: Annotated[Path, typer.Argument(help="A curated dataset folder (labelled in place) or one rigged "
+                                         "asset file (labels printed)")],
+    category: Annotated[str | None, typer.Option(help="FILE only: the category to label with "
+                                                 "(default: the file's, else inferred)")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table / line.")] = False,
+) -> None:
+    """Add per-joint semantic classes and groups (rule labeler, each row's category) to the
+    shards of a curated dataset, its split shards included; or print them for one FILE.
+
+    Shards are rewritten under temporary names and renamed; index.json is rewritten last.
+
+    Example: rigbench label out/  (one file: rigbench label character.fbx --json)
+    """
+    from ..errors import RigbenchError
+
+    if path.is_dir():
+        if category is not None:
+            raise RigbenchError("--category applies to one FILE; a dataset uses each row's category")
+        _label_dataset(path, as_json)
+    elif path.is_file():
+        _label_file(path, category, as_json)
+    else:
+        raise RigbenchError(f"{path}: no such dataset folder or asset file")
+
+
+def _label_dataset(path: Path, as_json: bool) -> None:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from ..tokenization.dataset_ops import label_dataset
+
+    console = Console(stderr=True)
+    bar = Progress(TextColumn("labelling"), BarColumn(), MofNCompleteColumn(), console=console,
+                   transient=True, disable=not console.is_terminal)
+    task = bar.add_task("label", total=None)
+
+    def start(total: int) -> None:  # after the dataset checks: errors stay one line
+        bar.update(task, total=total)
+        bar.start()
+
+    try:
+        summary = label_dataset(path, on_total=start, on_rows=lambda n: bar.advance(task, n))
+    finally:
+        bar.stop()
+    if as_json:
+        typer.echo(json.dumps({"out": str(summary.out), "assets": summary.rows, "joints": summary.joints,
+                               "groups": dict(sorted(summary.groups.items())),
+                               "classes": dict(sorted(summary.classes.items())),
+                               "failed": [reason for _, reason in summary.failed],
+                               "shards": summary.shards, "split_shards": summary.split_shards}))
+    else:
+        typer.echo(summary.line())
+
+
+def _label_file(path: Path, category: str | None, as_json: bool) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..tokenization.dataset_ops import label_file
+
+    assets = label_file(path, category)
+    if as_json:
+        typer.echo(json.dumps(assets[0] if len(assets) == 1 else assets))
+        return
+    console = Console()
+    for asset in assets:
+        table = Table(title=f"{path.name}: {asset['category']}, {len(asset['joints'])} joints")
+        for col in ("#", "name", "parent", "class", "group"):
+            table.add_column(col, justify="right" if col in ("#", "parent") else "left")
+        for j in asset["joints"]:
+            table.add_row(str(j["index"]), j["name"], str(j["parent"]), j["class"], j["group"])
+        console.print(table)
+        counts = ", ".join(f"{g} {n}" for g, n in sorted(asset["groups"].items(), key=lambda kv: -kv[1]))
+        typer.echo(f"labelled {len(asset['joints'])} joints of {path} as {asset['category']}: {counts}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(label)
