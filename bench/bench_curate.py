@@ -18,8 +18,10 @@ a fresh folder once per worker count and prints:
 - pipeline overhead: (wall - startup) x workers - sum of per-file totals
   (hashing, IPC, cache writes, shards, manifest, report), per asset and as
   a fraction of the load time;
-- per-stage in-process times (load, filters, category, sampling,
-  fingerprint, row build) over up to 150 accepted assets;
+- per-stage in-process times (hash, load, filters, category, sampling,
+  fingerprint, cache write, shard write) over the accepted assets among
+  the first 300 inputs, and their sum beyond loading as a fraction of the
+  load time (the acceptance target: under 20%);
 - resume: a rerun over the finished folder (everything from the cache);
 - for synth: each injected defect's manifest reason against the expected
   one, and clean assets rejected (should be 0).
@@ -118,52 +120,84 @@ def bench(name: str, raw: Path, workers: list[int], tmp: Path, extra: list[str])
     return out
 
 
-def stages(raw: Path, limit: int = 150) -> None:
-    """Median-free totals of each per-file stage, in this process, over the first ``limit`` inputs."""
-    from rigbench.curation.cache import row_batch
+def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
+    """Per-stage times over the accepted assets among the first ``limit`` inputs, in this process.
+
+    Every stage a file goes through beyond loading, as the pipeline runs
+    it: the parent's input hash, the worker's filters, category, sampling
+    (with normalizing) and fingerprint, the worker's cache write (row build
+    included) and the parent's shard write. Each stage's time is its best
+    of ``repeats`` runs (the machine may be shared). Overhead = the sum of
+    the stages beyond loading / load.
+    """
+    import tempfile as _tempfile
+    from functools import partial
+
+    from rigbench.curation.cache import ResultCache
     from rigbench.curation.categories import infer_category
     from rigbench.curation.dedup import fingerprint
     from rigbench.curation.discover import discover
     from rigbench.curation.filters import filter_asset
+    from rigbench.curation.pipeline import _hash_input
     from rigbench.curation.sampling import sample_surface, seed_for
-    from rigbench.curation.work import FileTask, WorkConfig, _load, process_file, warm_up
+    from rigbench.curation.shards import write_shards
+    from rigbench.curation.work import FileTask, WorkConfig, _curate_asset, _load, warm_up
+
+    def best(fn):  # (best seconds, last value)
+        times, out = [], None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t0)
+        return min(times), out
 
     cfg = WorkConfig()
     warm_up(cfg)
-    names = ("load", "filters", "category", "sampling", "fingerprint", "row build")
+    names = ("hash", "load", "filters", "category", "sampling", "fingerprint", "cache write", "shard write")
     tot = dict.fromkeys(names, 0.0)
-    n = 0
-    for item in discover(raw).inputs[:limit]:
-        task = FileTask(item.path, item.abspath, item.format, "0" * 64, item.by_content, item.note)
-        t0 = time.perf_counter()
-        try:
-            asset = _load(task, cfg)[0]
-        except Exception:
-            continue
-        t1 = time.perf_counter()
-        verdict = filter_asset(asset, cfg.filter_config())
-        t2 = time.perf_counter()
-        infer_category(verdict.asset.skeleton)
-        t3 = time.perf_counter()
-        if verdict.rejected:
-            continue
-        norm = verdict.asset.normalized()
-        sample_surface(norm.vertices, norm.faces, n=cfg.points, seed=seed_for(asset.asset_id))
-        t4 = time.perf_counter()
-        fingerprint(verdict.asset)
-        t5 = time.perf_counter()
-        result = process_file(task, cfg)
-        t6 = time.perf_counter()
-        if result.row is not None:
-            row_batch(result.row)
-        t7 = time.perf_counter()
-        for k, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t7 - t6)):
-            tot[k] += dt
-        n += 1
+    accepted = []
+    with _tempfile.TemporaryDirectory(prefix="bench_stages_") as tmp:
+        cache = ResultCache(Path(tmp), "bench")
+        for item in discover(raw).inputs[:limit]:
+            t_hash, cid = best(lambda item=item: _hash_input(item))
+            task = FileTask(item.path, item.abspath, item.format, cid, item.by_content, item.note)
+            try:
+                t_load, assets = best(lambda task=task: _load(task, cfg))
+                asset = assets[0]
+            except Exception:
+                continue
+            t_filt, verdict = best(lambda asset=asset: filter_asset(asset, cfg.filter_config()))
+            if verdict.rejected:
+                continue
+            sk = verdict.asset.skeleton
+            t_cat, _ = best(lambda sk=sk: infer_category(sk))
+
+            def sample(a=verdict.asset):
+                norm = a.normalized()
+                sample_surface(norm.vertices, norm.faces, n=cfg.points, seed=seed_for(a.asset_id))
+                return norm
+            t_samp, norm = best(sample)
+            t_fp, _ = best(lambda a=verdict.asset, norm=norm: fingerprint(a, norm))
+            result = _curate_asset(task, cfg, asset, t_load)  # the row to cache (its stages timed above)
+            if result.row is None:
+                continue
+            t_put, _ = best(lambda result=result: cache.put(result))
+            result.row = None
+            accepted.append(result)
+            for k, dt in zip(names, (t_hash, t_load, t_filt, t_cat, t_samp, t_fp, t_put)):
+                tot[k] += dt
+        accepted.sort(key=lambda r: r.asset_id)
+        rows = [(r.row_bytes or 0, partial(cache.row, r.content_id),
+                 {"source": r.path, "group_id": "g-0", "category": r.category,
+                  "category_confidence": r.category_confidence, "category_source": r.category_source})
+                for r in accepted]
+        tot["shard write"], _ = best(lambda: write_shards(Path(tmp), iter(rows), 256 << 20))
+    n = len(accepted)
     if n:
-        print(f"per-stage ms/asset over {n} accepted assets (in-process): "
-              + ", ".join(f"{k} {1e3 * v / n:.1f}" for k, v in tot.items())
-              + f"; beyond load {sum(v for k, v in tot.items() if k != 'load') / tot['load']:.0%} of load")
+        beyond = sum(v for k, v in tot.items() if k != "load")
+        print(f"per-stage ms/asset over {n} accepted assets (in-process, best of {repeats}): "
+              + ", ".join(f"{k} {1e3 * v / n:.2f}" for k, v in tot.items())
+              + f"; beyond load {1e3 * beyond / n:.2f} ms = {beyond / tot['load']:.0%} of load (target < 20%)")
 
 
 def check_synth(raw: Path, out: Path) -> None:

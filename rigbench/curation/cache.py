@@ -17,10 +17,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 
 from ..schema import SHARD_SCHEMA
+from .shards import np_array, py_array
 from .work import FileResult
 
 __all__ = ["ResultCache", "row_batch"]
@@ -31,28 +31,28 @@ _XYZ_COLUMNS = ("joints", "vertices", "points", "normals")
 
 def _one_list(values: pa.Array, list_type: pa.DataType) -> pa.Array:
     """A one-row list array holding ``values``."""
-    return pa.ListArray.from_arrays(pa.array(np.array([0, len(values)], np.int32)), values, type=list_type)
+    return pa.ListArray.from_arrays(np_array([0, len(values)], pa.int32()), values, type=list_type)
 
 
 def _column(name: str, value: Any, field: pa.Field) -> pa.Array:
-    # Arrays are built from numpy buffers with their final types (no casts,
-    # no Python lists): this runs once per asset inside the workers.
+    # Arrays are built from numpy buffers with their final types (no
+    # ``pa.array``: see shards.np_array): this runs once per asset.
     t = field.type
     if value is None:
         return pa.nulls(1, t)
     if name in _XYZ_COLUMNS or name == "faces":
         inner_t = t.value_type
-        flat = pa.array(np.ascontiguousarray(value).reshape(-1), type=inner_t.value_type)
+        flat = np_array(value, inner_t.value_type)
         return _one_list(pa.FixedSizeListArray.from_arrays(flat, type=inner_t), t)
     if pa.types.is_list(t) or pa.types.is_fixed_size_list(t):
         if pa.types.is_string(t.value_type):
-            items = pa.array(list(value), type=t.value_type)
+            items = py_array(list(value), t.value_type)
         else:
-            items = pa.array(np.asarray(value), type=t.value_type)
+            items = np_array(value, t.value_type)
         if pa.types.is_fixed_size_list(t):
             return pa.FixedSizeListArray.from_arrays(items, type=t)
         return _one_list(items, t)
-    return pa.array([value], type=t)
+    return py_array([value], t)
 
 
 def row_batch(row: dict[str, Any], source: str = "", group_id: str = "") -> pa.RecordBatch:

@@ -12,7 +12,10 @@ same answer.
 from __future__ import annotations
 
 import csv
+from functools import lru_cache
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import RigbenchError
 from ..skeleton import Skeleton
@@ -83,34 +86,75 @@ _VEHICLE = _w("wheel wheels track tire tyre turret door axle chassis suspension 
 _SHARED = frozenset({None, "root", "accessory", "spine", "neck", "head", "face", "tail", "hair"})
 
 
-def _name_votes(skeleton: Skeleton) -> dict[str, float]:
+@lru_cache(maxsize=1 << 16)  # rigs repeat names ("mixamorig:Hips") across assets
+def _name_vote(name: str) -> tuple[str | None, bool]:
+    """(category this joint name votes for or None, whether it names an arm part)."""
     from ..tokenization.names import alias_table, normalize_name
 
+    n = normalize_name(name)
+    w = frozenset(n.words)
+    if not w:
+        return None, False
+    if w & _QUAD and w & _LIMB:
+        return "tetrapod", False
+    if w & _AQUA:
+        return "aquatic", False
+    if w & _BIRD:
+        return "bird", False
+    if w & _WEAPON:
+        return "weapon", False
+    if w & _VEHICLE:
+        return "vehicle", False
+    if w & _OTHER:
+        return "other", False
+    if w & _HUMAN or ("main" in w and n.side):
+        return "humanoid", bool(w & _ARM)
+    cls, found = alias_table().lookup(n)
+    if found and cls not in _SHARED:
+        return "humanoid", bool(w & _ARM)
+    return None, False
+
+
+def _name_votes(skeleton: Skeleton) -> dict[str, float]:
     votes = dict.fromkeys(CATEGORIES, 0.0)
-    table = alias_table()
     arms = 0
     for name in skeleton.names:
-        n = normalize_name(name)
-        w = frozenset(n.words)
-        if not w:
-            continue
-        if w & _QUAD and w & _LIMB:
-            votes["tetrapod"] += 1
-        elif w & _AQUA:
-            votes["aquatic"] += 1
-        elif w & _BIRD:
-            votes["bird"] += 1
-        elif w & _WEAPON:
-            votes["weapon"] += 1
-        elif w & _VEHICLE:
-            votes["vehicle"] += 1
-        elif w & _OTHER:
-            votes["other"] += 1
-        elif w & _HUMAN or ("main" in w and n.side) or (table.lookup(n)[1] and table.lookup(n)[0] not in _SHARED):
-            votes["humanoid"] += 1
-            arms += bool(w & _ARM)
+        category, arm = _name_vote(name)
+        if category is not None:
+            votes[category] += 1
+            arms += arm
     votes["arms"] = arms
     return votes
+
+
+def _biped(joints: np.ndarray, parents: np.ndarray) -> bool:
+    """``body_plan(joints, parents)["biped"]`` without the features it does not need.
+
+    The same steps as ``tokenization.structure.body_plan`` up to its biped
+    test (tests/curation/test_categories.py checks they agree): half its
+    cost, paid for every name-decided humanoid.
+    """
+    from ..tokenization.structure import _Tree, lateral_axes, symmetry_axis
+    from ..tokenization.structure_humanoid import humanoid_classes
+
+    joints = np.asarray(joints, dtype=np.float64)
+    tree = _Tree(joints, np.asarray(parents))
+    lat_axis, fwd_axis, sign = lateral_axes(joints, True, symmetry_axis(joints))
+    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
+    hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
+    y = joints[:, 1]
+    height = max(float(np.ptp(y)), 1e-9)
+    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
+    arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
+    return bool(len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
+                and min(y[arms]) > max(y[hips]) + 0.15 * height)
+
+
+def _n_legs(joints: np.ndarray, parents: np.ndarray) -> int:
+    """``body_plan(joints, parents)["legs"]`` alone (a tenth of its cost)."""
+    from ..tokenization.structure import _ground_legs, _Tree
+
+    return len(_ground_legs(_Tree(np.asarray(joints, dtype=np.float64), np.asarray(parents))))
 
 
 def infer_category(skeleton: Skeleton) -> tuple[str, float]:
@@ -129,8 +173,6 @@ def infer_category(skeleton: Skeleton) -> tuple[str, float]:
 
     n = skeleton.n_joints
     votes = _name_votes(skeleton)
-    plan = body_plan(skeleton.joints, skeleton.parents) if n >= 3 else {"biped": 0, "legs": 0, "wide": 0,
-                                                                         "fan": 0, "branching": 0}
     if n < 5:
         # A lone arm or a 4-bone sausage is no character (and the min-joints filter drops it).
         return "other", 0.5
@@ -142,10 +184,18 @@ def infer_category(skeleton: Skeleton) -> tuple[str, float]:
         return "bird", round(min(1.0, 0.6 + 0.3 * votes["bird"] / total), 3)
     if votes[best] >= max(2.0, 0.2 * n):
         share = votes[best] / total
-        if best == "humanoid" and votes["aquatic"] >= 2 and not plan["biped"]:
-            return "aquatic", 0.6
-        agree = {"humanoid": plan["biped"] == 1, "tetrapod": plan["legs"] >= 4}.get(best, False)
+        agree = False
+        # The shape (the costliest step) only where it changes the answer,
+        # and only the feature that does.
+        if best == "humanoid":
+            biped = _biped(skeleton.joints, skeleton.parents)
+            if votes["aquatic"] >= 2 and not biped:
+                return "aquatic", 0.6
+            agree = biped
+        elif best == "tetrapod":
+            agree = _n_legs(skeleton.joints, skeleton.parents) >= 4
         return best, round(min(1.0, 0.55 + 0.3 * share + (0.15 if agree else 0.0)), 3)
+    plan = body_plan(skeleton.joints, skeleton.parents)
     if plan["branching"] == 0:
         return "other", 0.5
     if plan["biped"]:

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..skeleton import RiggedAsset
 from .loaders import asset_id_of
+from .mesh import cross_rows
 
 __all__ = ["content_hash", "descriptor", "fingerprint", "group_id", "group_ids"]
 
@@ -45,8 +46,8 @@ def _surface_moments(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarr
     """Area-weighted centroid (3,) and per-axis std (3,) of the triangle surface."""
     if len(f) == 0:
         return np.zeros(3), np.zeros(3)
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))  # take: ~4x faster than v[idx]
+    area = 0.5 * np.linalg.norm(cross_rows(b - a, c - a), axis=1)
     total = area.sum()
     if total <= 0:
         return np.zeros(3), np.zeros(3)
@@ -56,21 +57,25 @@ def _surface_moments(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return mean, np.sqrt(np.maximum(second - mean * mean, 0.0))
 
 
-def descriptor(asset: RiggedAsset) -> np.ndarray:
-    """(20,) int64 quantised descriptor of ``asset`` (see the module docstring)."""
+def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None) -> np.ndarray:
+    """(20,) int64 quantised descriptor of ``asset`` (see the module docstring).
+
+    ``normalized``: ``asset.normalized()`` when the caller has it already
+    (the same floats as normalizing here, without computing them twice).
+    """
     sk = asset.skeleton
     n_map = asset.normalization
     parents = sk.parents.astype(np.int64)
     n = sk.n_joints
     n_children = np.bincount(parents[1:], minlength=n)
-    depth = np.zeros(n, np.int64)
-    for k in range(1, n):
-        depth[k] = depth[parents[k]] + 1
-    topo = [n, int((n_children == 0).sum()), int((n_children >= 2).sum()), int(depth.max())]
-    # The normalized frame, without building a normalized copy of the whole record.
-    j = n_map.apply(sk.joints)
+    topo = [n, int((n_children == 0).sum()), int((n_children >= 2).sum()), _depth(parents)]
+    if normalized is None:
+        # The normalized frame, without building a normalized copy of the whole record.
+        j, v = n_map.apply(sk.joints), n_map.apply(asset.vertices)
+    else:
+        j, v = np.asarray(normalized.skeleton.joints, np.float64), np.asarray(normalized.vertices, np.float64)
     mean_j, std_j = j.mean(axis=0), j.std(axis=0)
-    v, f = n_map.apply(asset.vertices), asset.faces.astype(np.int64)
+    f = asset.faces.astype(np.int64)
     mean_s, std_s = _surface_moments(v, f)
     extent = np.ptp(v, axis=0) if len(v) else np.ptp(j, axis=0)
     bone = float(np.linalg.norm(j[1:] - j[parents[1:]], axis=1).sum()) if n > 1 else 0.0
@@ -80,9 +85,27 @@ def descriptor(asset: RiggedAsset) -> np.ndarray:
     return np.concatenate([np.asarray(topo, np.int64), q, [length_q]])
 
 
-def fingerprint(asset: RiggedAsset) -> str:
-    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset``."""
-    d = descriptor(asset)
+def _depth(parents: np.ndarray) -> int:
+    """Depth of a topologically ordered tree (parents[k] < k), one level per numpy step."""
+    n = len(parents)
+    if n <= 1:
+        return 0
+    # Jump pointers: after i rounds every joint knows its 2^i-th ancestor and
+    # how far up it has climbed; log2(J) rounds instead of a J-step Python loop.
+    up = np.where(parents >= 0, parents, np.arange(n))
+    depth = (parents >= 0).astype(np.int64)
+    while True:
+        nxt = up[up]
+        moved = nxt != up
+        if not moved.any():
+            return int(depth.max())
+        depth = depth + np.where(moved, depth[up], 0)
+        up = nxt
+
+
+def fingerprint(asset: RiggedAsset, normalized: RiggedAsset | None = None) -> str:
+    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset`` (``normalized``: see ``descriptor``)."""
+    d = descriptor(asset, normalized)
     digest = hashlib.sha256(d.astype("<i8").tobytes()).hexdigest()[:16]
     return f"{_VERSION}-J{int(d[0])}-{digest}"
 

@@ -104,15 +104,23 @@ def leaf_components(
     first[1:] = joint_of[order][1:] != joint_of[order][:-1]
     best = dict(zip(joint_of[order][first].tolist(), comp_of[order][first].tolist(), strict=True))
     total = np.bincount(joint_of, weights=mass)
+    # Each joint's parts at once: ``uniq`` is sorted by (joint, comp), so a
+    # joint's entries are one run with its components ascending.
+    member = mass >= share * total[joint_of]
+    member[order[first]] = True  # the best part always counts
+    starts = np.flatnonzero(np.r_[True, joint_of[1:] != joint_of[:-1]])
+    run_of = dict(zip(joint_of[starts].tolist(), zip(starts.tolist(), [*starts[1:].tolist(), len(uniq)]),
+                      strict=True))
+    chain_l, parents_l = chain.tolist(), np.asarray(parents).tolist()
     for i, leaf in enumerate(leaves.tolist()):
         k = leaf
-        while k >= 0 and chain[k] == i:
+        while k >= 0 and chain_l[k] == i:
             if k in best:
                 out[i], skinned[i] = best[k], True
-                sel = (joint_of == k) & (mass >= share * total[k])
-                parts[i] = np.unique(np.concatenate([[best[k]], comp_of[sel]]))
+                lo, hi = run_of[k]
+                parts[i] = comp_of[lo:hi][member[lo:hi]]
                 break
-            k = int(parents[k])
+            k = parents_l[k]
     return out, skinned, parts
 
 
@@ -154,8 +162,12 @@ def check_leaf_containment(
         for i in free:
             parts[i] = chosen[i : i + 1]
     lo, hi = component_bboxes(vertices, comp, n_comp)
-    box_lo = np.array([lo[p].min(axis=0) for p in parts]).reshape(-1, 3)
-    box_hi = np.array([hi[p].max(axis=0) for p in parts]).reshape(-1, 3)
+    # The union box of each leaf's parts (every leaf has at least one part here).
+    sizes = np.fromiter(map(len, parts), np.int64, n_leaves)
+    flat = np.concatenate(parts).astype(np.int64) if n_leaves else np.zeros(0, np.int64)
+    at = np.cumsum(sizes) - sizes
+    box_lo = np.minimum.reduceat(lo[flat], at, axis=0) if n_leaves else np.zeros((0, 3))
+    box_hi = np.maximum.reduceat(hi[flat], at, axis=0) if n_leaves else np.zeros((0, 3))
     outside = np.linalg.norm(np.maximum(box_lo - margin - pts, 0) + np.maximum(pts - box_hi - margin, 0), axis=1)
     # The surface lies inside the box, so a leaf farther than ``distance``
     # from the grown box is farther than that from the surface: it fails

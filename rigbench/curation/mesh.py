@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "component_bboxes",
+    "cross_rows",
     "face_areas",
     "face_normals",
     "mesh_components",
@@ -63,10 +64,7 @@ def mesh_components(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tupl
     weld = weld_vertices(vertices, tol)
     n_w = int(weld.max()) + 1
     wf = weld[faces]
-    rows = np.concatenate([wf[:, 0], wf[:, 1]])
-    cols = np.concatenate([wf[:, 1], wf[:, 2]])
-    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n_w, n_w))
-    _, labels = connected_components(graph, directed=False)
+    labels = _edge_components(n_w, np.concatenate([wf[:, 0], wf[:, 1]]), np.concatenate([wf[:, 1], wf[:, 2]]))
     used = np.zeros(n_v, bool)
     used[faces.reshape(-1)] = True
     raw = labels[weld]
@@ -77,6 +75,33 @@ def mesh_components(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tupl
     lut[uniq[np.argsort(first, kind="stable")]] = np.arange(len(uniq))
     comp[idx] = lut[raw[idx]]
     return comp, len(uniq)
+
+
+def _edge_components(n: int, u: np.ndarray, v: np.ndarray, max_rounds: int = 64) -> np.ndarray:
+    """(n,) component label per node of the undirected graph with edges (u[i], v[i]).
+
+    Labels are node ids (the smallest of each component's hooked roots), not
+    0..k-1; callers renumber. Hook-and-jump label propagation in numpy: each
+    round hooks every edge's larger root onto the smaller one, then pointer
+    jumping flattens the trees. A mesh settles in a few rounds and this is
+    ~6x faster than building a scipy sparse graph for each asset; a graph
+    still unsettled after ``max_rounds`` goes to scipy instead.
+    """
+    lab = np.arange(n)
+    for _ in range(max_rounds):
+        lu, lv = lab[u], lab[v]
+        differ = lu != lv
+        if not differ.any():
+            return lab
+        lu, lv = lu[differ], lv[differ]
+        np.minimum.at(lab, np.maximum(lu, lv), np.minimum(lu, lv))
+        while True:
+            nxt = lab[lab]
+            if np.array_equal(nxt, lab):
+                break
+            lab = nxt
+    graph = coo_matrix((np.ones(len(u), np.int8), (u, v)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
 
 
 def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +142,21 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def _cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, np.float64).reshape(-1, 3)
     f = np.asarray(faces, np.int64).reshape(-1, 3)
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    return np.cross(b - a, c - a)
+    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))  # take: ~4x faster than v[idx]
+    return cross_rows(b - a, c - a)
+
+
+def cross_rows(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(N, 3) row-wise cross products of (N, 3) float64 arrays, bit-identical to ``np.cross``.
+
+    np.cross's own arithmetic (the same products and differences, so the
+    same floats) without its axis shuffling, which costs more than the math.
+    """
+    out = np.empty_like(x)
+    out[:, 0] = x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1]
+    out[:, 1] = x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2]
+    out[:, 2] = x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]
+    return out
 
 
 def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

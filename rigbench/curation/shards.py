@@ -21,13 +21,24 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..schema import MANIFEST_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA
 
-__all__ = ["ROW_GROUP_ROWS", "atomic_path", "file_entry", "parse_size", "write_index", "write_manifest",
-           "write_shards"]
+__all__ = [
+    "ROW_GROUP_ROWS",
+    "atomic_path",
+    "file_entry",
+    "np_array",
+    "parse_size",
+    "py_array",
+    "py_table",
+    "write_index",
+    "write_manifest",
+    "write_shards",
+]
 
 # Dictionary-encode the repetitive string columns only: on the float
 # columns (points, vertices) a dictionary never pays and costs half the
@@ -42,6 +53,50 @@ _WRITER = {"compression": "zstd", "compression_level": 3, "version": "2.6", "wri
            "data_page_size": 1 << 20,
            # "item" list fields, as in SHARD_SCHEMA, so a read-back schema equals the declared one
            "use_compliant_nested_type": False}
+
+
+# Arrow arrays are built from buffers here, never with ``pa.array``: its
+# first call makes pyarrow import pandas (~0.5 s in every worker process
+# and in the parent), and its per-element conversion is slow. The arrays
+# are equal to what ``pa.array`` builds (no validity buffer without nulls),
+# so the written bytes are too.
+_NUMPY = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32, pa.float64(): np.float64}
+
+
+def np_array(values: Any, type_: pa.DataType) -> pa.Array:
+    """A flat Arrow array of a numeric ``type_`` over ``values`` (anything numpy takes), no nulls."""
+    if type_ not in _NUMPY:
+        return pa.array(np.asarray(values).reshape(-1), type=type_)
+    a = np.ascontiguousarray(values, dtype=_NUMPY[type_]).reshape(-1)
+    return pa.Array.from_buffers(type_, len(a), [None, pa.py_buffer(a)])
+
+
+def py_array(values: list[Any], type_: pa.DataType) -> pa.Array:
+    """An Arrow array of a string or numeric ``type_`` from Python values (None: null)."""
+    if not (pa.types.is_string(type_) or type_ in _NUMPY):
+        return pa.array(values, type=type_)  # other types: rare, not on the per-asset path
+    n = len(values)
+    valid = np.fromiter((v is not None for v in values), bool, n)
+    nulls = n - int(valid.sum())
+    bitmap = pa.py_buffer(np.packbits(valid, bitorder="little")) if nulls else None
+    if pa.types.is_string(type_):
+        data = [b"" if v is None else str(v).encode() for v in values]
+        offsets = np.zeros(n + 1, np.int64)
+        np.cumsum(np.fromiter(map(len, data), np.int64, n), out=offsets[1:])
+        if offsets[-1] >= 2**31:
+            raise ValueError(f"{offsets[-1]} bytes of strings do not fit one Arrow string array")
+        offsets = offsets.astype(np.int32)
+        return pa.Array.from_buffers(type_, n, [bitmap, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))],
+                                     null_count=nulls)
+    dtype = _NUMPY[type_]
+    a = np.fromiter((0 if v is None else v for v in values), dtype, n)
+    return pa.Array.from_buffers(type_, n, [bitmap, pa.py_buffer(a)], null_count=nulls)
+
+
+def py_table(records: list[dict[str, Any]], schema: pa.Schema) -> pa.Table:
+    """``pa.Table.from_pylist(records, schema)`` for flat string/numeric schemas, without pandas."""
+    return pa.Table.from_arrays([py_array([r.get(f.name) for r in records], f.type) for f in schema],
+                                schema=schema)
 
 
 @contextmanager
@@ -110,7 +165,7 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
         if any(over):
             for name in over[0]:
                 i = schema.get_field_index(name)
-                table = table.set_column(i, schema.field(i), pa.array([o[name] for o in over], schema.field(i).type))
+                table = table.set_column(i, schema.field(i), py_array([o[name] for o in over], schema.field(i).type))
         state["writer"].write_table(table, row_group_size=ROW_GROUP_ROWS)
         state["buf"], state["over"] = [], []
 
@@ -153,7 +208,7 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
 
 def write_manifest(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Write ``OUT/manifest.parquet`` (records sorted by path); returns its index entry."""
-    table = pa.Table.from_pylist(sorted(records, key=lambda r: r["path"]), schema=MANIFEST_SCHEMA)
+    table = py_table(sorted(records, key=lambda r: r["path"]), MANIFEST_SCHEMA)
     path = out / "manifest.parquet"
     with atomic_path(path) as tmp:
         pq.write_table(table, str(tmp), row_group_size=4096, use_dictionary=_MANIFEST_DICT, **_WRITER)

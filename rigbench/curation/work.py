@@ -188,7 +188,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
     except RigbenchError as err:
         result.status, result.reason, result.detail = "rejected", err.code, str(err)
         return result
-    result.fingerprint = str(fingerprint(asset))
+    result.fingerprint = str(fingerprint(asset, norm))
     skin = asset.skin
     warnings = list(asset.warnings) + ([task.note] if task.note else [])
     result.row = {

@@ -113,3 +113,28 @@ CORPUS_EXPECTED = {
 def test_corpus_categories(corpus, path, expected):
     asset = rigbench.load(corpus / path)[0]
     assert infer_category(asset.skeleton)[0] == expected
+
+
+def _random_tree(rng: np.random.Generator, n: int) -> Skeleton:
+    parents = np.array([-1] + [int(rng.integers(0, k)) for k in range(1, n)], np.int32)
+    joints = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+    return Skeleton(joints, parents, tuple(f"Bone.{k:03d}" for k in range(n)))
+
+
+def test_partial_shape_features_agree_with_body_plan():
+    # infer_category computes only the body_plan feature its answer needs;
+    # those shortcuts must give body_plan's values exactly.
+    from rigbench.curation.categories import _biped, _n_legs
+    from rigbench.tokenization.structure import body_plan
+
+    rng = np.random.default_rng(3)
+    skeletons = [build_humanoid(c, extras=e)[0] for c in (None, *NAMERS) for e in (False, True)]
+    skeletons += [_quadruped(named)[0] for named in (False, True)]
+    skeletons += [_random_tree(rng, int(rng.integers(5, 60))) for _ in range(30)]
+    bipeds = 0
+    for sk in skeletons:
+        plan = body_plan(sk.joints, sk.parents)
+        assert int(_biped(sk.joints, sk.parents)) == plan["biped"]
+        assert _n_legs(sk.joints, sk.parents) == plan["legs"]
+        bipeds += plan["biped"]
+    assert bipeds >= len(NAMERS)  # the humanoids are bipeds: the biped branch is exercised

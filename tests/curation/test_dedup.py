@@ -78,3 +78,23 @@ def test_group_ids_are_shared_and_stable():
     ids = group_ids(["fp1-a", "fp1-b", "fp1-a"])
     assert ids[0] == ids[2] != ids[1]
     assert group_ids(["fp1-b"]) == [ids[1]]  # independent of the other inputs
+
+
+def test_depth_matches_a_parent_walk():
+    from rigbench.curation.dedup import _depth
+
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 3, 17, 200):
+        for _ in range(5):
+            # Mostly chains (deep trees), some branching.
+            parents = np.array([-1] + [k - 1 if rng.random() < 0.8 else int(rng.integers(0, k))
+                                       for k in range(1, n)], np.int64)
+            depth = np.zeros(n, np.int64)
+            for k in range(1, n):
+                depth[k] = depth[parents[k]] + 1
+            assert _depth(parents) == int(depth.max())
+
+
+def test_fingerprint_with_the_normalized_asset_is_the_same():
+    asset = figure()
+    assert fingerprint(asset, asset.normalized()) == fingerprint(asset)

@@ -71,3 +71,31 @@ def test_surface_distance_with_tolerance_and_exact():
 def test_vertex_areas_sum_to_surface_area():
     v, f = box((0, 0, 0), (1, 2, 3))
     assert vertex_areas(v, f).sum() == pytest.approx(2 * (2 + 3 + 6))
+
+
+def test_edge_components_match_scipy_and_fall_back():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from rigbench.curation.mesh import _edge_components
+
+    rng = np.random.default_rng(0)
+    for trial in range(40):
+        n = int(rng.integers(1, 400))
+        m = int(rng.integers(0, 2 * n))
+        u, v = rng.integers(0, n, m), rng.integers(0, n, m)
+        g = coo_matrix((np.ones(m, np.int8), (u, v)), shape=(n, n))
+        want = connected_components(g, directed=False)[1]
+        for rounds in (64, 1):  # 1 round: most graphs take the scipy fallback
+            got = _edge_components(n, u, v, max_rounds=rounds)
+            # The same partition: a one-to-one map between the two labelings.
+            pairs = np.unique(np.stack([want, got]), axis=1)
+            assert len(np.unique(pairs[0])) == len(np.unique(pairs[1])) == pairs.shape[1], trial
+
+
+def test_cross_rows_is_np_cross_bit_for_bit():
+    from rigbench.curation.mesh import cross_rows
+
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(size=(500, 3)) * 1e3, rng.normal(size=(500, 3))
+    assert cross_rows(x, y).tobytes() == np.cross(x, y).tobytes()

@@ -64,3 +64,32 @@ def test_degenerate_meshes_raise_a_typed_error(v, f):
 def test_seed_from_asset_id():
     assert seed_for("00000000000a" + "f" * 52) == 10
     assert seed_for("ff" * 32, salt=1) == 2**48
+
+
+def _reference(v: np.ndarray, f: np.ndarray, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The textbook form of sample_surface (unsorted search, boolean folding, per-pick gathers)."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cross = np.cross(b - a, c - a)
+    area = 0.5 * np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    cum = np.cumsum(area)
+    rng = np.random.Generator(np.random.PCG64(seed))
+    tri = np.minimum(np.searchsorted(cum, rng.random(n) * cum[-1], side="right"), len(f) - 1)
+    uv = rng.random((n, 2))
+    fold = uv.sum(axis=1) > 1
+    uv[fold] = 1.0 - uv[fold]
+    a, b, c = a[tri], b[tri], c[tri]
+    points = a + (b - a) * uv[:, :1] + (c - a) * uv[:, 1:]
+    return points.astype(np.float32), (cross[tri] / (2.0 * area[tri])[:, None]).astype(np.float32)
+
+
+def test_fast_path_is_bit_identical_to_the_reference():
+    # Shards must not change bytes when the sampler is optimised.
+    rng = np.random.default_rng(5)
+    for seed in range(12):
+        nv = int(rng.integers(3, 2000))
+        v = rng.normal(size=(nv, 3))
+        f = rng.integers(0, nv, (int(rng.integers(1, 3000)), 3))
+        f[: len(f) // 3, 2] = f[: len(f) // 3, 0]  # zero-area faces too
+        for n in (1, 9, 8192):
+            got, want = sample_surface(v, f, n=n, seed=seed), _reference(v, f, n, seed)
+            assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()

@@ -111,3 +111,49 @@ def test_parse_size(text, value):
 def test_parse_size_rejects_garbage():
     with pytest.raises(ValueError, match="not a size"):
         parse_size("lots")
+
+
+@pytest.mark.parametrize(("values", "type_"), [
+    (["a", None, "ünï", ""], "string"), ([], "string"), ([1, None, -3], "int32"), ([0.5, None], "float64"),
+    ([1.25, 2.0], "float32"), ([None, None], "string"),
+])
+def test_py_array_equals_pa_array(values, type_):
+    import pyarrow as pa
+
+    from rigbench.curation.shards import py_array
+
+    t = getattr(pa, type_)()
+    got, want = py_array(values, t), pa.array(values, t)
+    assert got.equals(want) and got.null_count == want.null_count
+    assert (got.buffers()[0] is None) == (want.buffers()[0] is None)  # no bitmap without nulls, as pa.array
+
+
+def test_py_table_writes_the_same_manifest_bytes_as_from_pylist(tmp_path):
+    import pyarrow as pa
+
+    from rigbench.curation.shards import py_table
+
+    records = [{"path": "b.fbx", "asset_id": "ab", "format": "fbx", "status": "accepted", "n_joints": 7,
+                "load_s": 0.25, "total_s": 0.5},
+               {"path": "a.txt", "status": "not_an_asset", "reason": "not_an_asset", "detail": "a texture ✓"}]
+    for name, table in (("ours", py_table(records, MANIFEST_SCHEMA)),
+                        ("arrow", pa.Table.from_pylist(records, schema=MANIFEST_SCHEMA))):
+        pq.write_table(table, tmp_path / f"{name}.parquet", compression="zstd")
+    assert (tmp_path / "ours.parquet").read_bytes() == (tmp_path / "arrow.parquet").read_bytes()
+
+
+def test_building_and_writing_rows_never_imports_pandas(tmp_path):
+    # pa.array's first call imports pandas (~0.5 s in each worker process).
+    import subprocess
+    import sys
+
+    code = ("import sys, pathlib; from tests.curation.test_shards import fake_row; "
+            "from rigbench.curation.cache import ResultCache; from rigbench.curation.shards import write_shards; "
+            "from rigbench.curation.work import FileResult; "
+            f"c = ResultCache(pathlib.Path({str(tmp_path)!r}), 'k'); "
+            "c.put(FileResult('a', 'c1', 'accepted', row=fake_row(1))); "
+            "write_shards(pathlib.Path(%r), [(1, lambda: c.row('c1'), {'source': 'a', 'group_id': 'g'})], 1 << 20); "
+            "print('pandas' in sys.modules)") % str(tmp_path)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    assert len(pq.read_table(tmp_path / "shards" / "data-00000.parquet")) == 1
