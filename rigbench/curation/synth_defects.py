@@ -111,7 +111,7 @@ def write_defect_rignet(asset: RiggedAsset, defect: str | None, path: Path) -> t
     ``duplicate_joint_names``: names are written as they are. Other defects
     (or None) are in the asset itself and written as is.
     """
-    from .loaders.rignet import pair_paths
+    from .loaders.rignet import pair_paths, rig_lines, write_pair
 
     obj_path, rig_path = pair_paths(Path(path))
     sk = asset.skeleton
@@ -123,23 +123,6 @@ def write_defect_rignet(asset: RiggedAsset, defect: str | None, path: Path) -> t
     if defect == "non_finite":
         leaf = int(np.flatnonzero(np.bincount(sk.parents[1:], minlength=sk.n_joints) == 0)[0])
         coords[leaf][0] = "nan"
-    lines = [f"joints {names[k]} {' '.join(coords[k])}" for k in range(sk.n_joints) if keep[k]]
     root = 1 if not keep[0] else 0
-    lines.append(f"root {names[root]}")
-    if asset.skin is not None and len(asset.skin):
-        order = np.lexsort((asset.skin.joint, asset.skin.vertex))
-        v, j, w = (a[order] for a in (asset.skin.vertex, asset.skin.joint, asset.skin.weight))
-        starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
-        for s, e in zip(starts, np.r_[starts[1:], len(v)]):
-            pairs = " ".join(f"{names[jj]} {float(ww)!r}" for jj, ww in zip(j[s:e], w[s:e]) if keep[jj])
-            if pairs:
-                lines.append(f"skin {int(v[s])} {pairs}")
-    lines.extend(f"hier {names[p]} {names[c]}" for p, c in sk.bones.tolist() if keep[p] and keep[c])
-    obj = [f"v {x!r} {y!r} {z!r}" for x, y, z in asset.vertices.tolist()]
-    obj.extend(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in asset.faces.tolist())
-    obj_path.parent.mkdir(parents=True, exist_ok=True)
-    for target, body in ((obj_path, obj), (rig_path, lines)):
-        tmp = target.with_name(target.name + ".tmp")
-        tmp.write_text("\n".join(body) + "\n", encoding="utf-8")
-        tmp.replace(target)
-    return obj_path, rig_path
+    rig = rig_lines(names, coords, names[root], asset.skin, sk.bones, keep)
+    return write_pair(obj_path, rig_path, asset.vertices, asset.faces, rig)

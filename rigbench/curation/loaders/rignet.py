@@ -235,6 +235,40 @@ def _safe_names(names: tuple[str, ...]) -> list[str]:
     return out
 
 
+def rig_lines(names: list[str], coords: list[list[str]], root: str, skin: SkinWeights | None,
+              bones: np.ndarray, keep: np.ndarray | None = None) -> list[str]:
+    """The lines of a rig file, coordinates given as text (so that callers may write ``nan``).
+
+    ``keep`` (J,) bool leaves joints out, with their skin entries and bones.
+    """
+    keep = np.ones(len(names), bool) if keep is None else keep
+    lines = [f"joints {n} {' '.join(xyz)}" for n, xyz, k in zip(names, coords, keep) if k]
+    lines.append(f"root {root}")
+    if skin is not None and len(skin):
+        order = np.lexsort((skin.joint, skin.vertex))
+        v, j, w = (a[order] for a in (skin.vertex, skin.joint, skin.weight))
+        starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
+        for s, e in zip(starts, np.r_[starts[1:], len(v)]):
+            pairs = " ".join(f"{names[jj]} {float(ww)!r}" for jj, ww in zip(j[s:e], w[s:e]) if keep[jj])
+            if pairs:
+                lines.append(f"skin {int(v[s])} {pairs}")
+    lines.extend(f"hier {names[p]} {names[c]}" for p, c in bones.tolist() if keep[p] and keep[c])
+    return lines
+
+
+def write_pair(obj_path: Path, rig_path: Path, vertices: np.ndarray, faces: np.ndarray,
+               rig: list[str]) -> tuple[Path, Path]:
+    """Write the OBJ and the rig file, each under a temporary name then renamed."""
+    obj = [f"v {x!r} {y!r} {z!r}" for x, y, z in vertices.tolist()]
+    obj.extend(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces.tolist())
+    obj_path.parent.mkdir(parents=True, exist_ok=True)
+    for target, body in ((obj_path, obj), (rig_path, rig)):
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text("\n".join(body) + "\n", encoding="utf-8")
+        tmp.replace(target)
+    return obj_path, rig_path
+
+
 def save_rignet(asset: RiggedAsset, path: str | Path) -> tuple[Path, Path]:
     """Write ``asset`` as ``<stem>.obj`` + ``<stem>_rig.txt``; returns both paths.
 
@@ -245,21 +279,6 @@ def save_rignet(asset: RiggedAsset, path: str | Path) -> tuple[Path, Path]:
     obj_path, rig_path = pair_paths(Path(path))
     sk = asset.skeleton
     names = _safe_names(sk.names)
-    lines = [f"joints {n} {x!r} {y!r} {z!r}" for n, (x, y, z) in zip(names, sk.joints.tolist())]
-    lines.append(f"root {names[0]}")
-    if asset.skin is not None and len(asset.skin):
-        order = np.lexsort((asset.skin.joint, asset.skin.vertex))
-        v, j, w = (a[order] for a in (asset.skin.vertex, asset.skin.joint, asset.skin.weight))
-        starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
-        for s, e in zip(starts, np.r_[starts[1:], len(v)]):
-            pairs = " ".join(f"{names[jj]} {float(ww)!r}" for jj, ww in zip(j[s:e], w[s:e]))
-            lines.append(f"skin {int(v[s])} {pairs}")
-    lines.extend(f"hier {names[p]} {names[c]}" for p, c in sk.bones.tolist())
-    obj = [f"v {x!r} {y!r} {z!r}" for x, y, z in asset.vertices.tolist()]
-    obj.extend(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in asset.faces.tolist())
-    obj_path.parent.mkdir(parents=True, exist_ok=True)
-    for target, body in ((obj_path, obj), (rig_path, lines)):
-        tmp = target.with_name(target.name + ".tmp")
-        tmp.write_text("\n".join(body) + "\n", encoding="utf-8")
-        tmp.replace(target)
-    return obj_path, rig_path
+    coords = [[repr(c) for c in row] for row in sk.joints.tolist()]
+    rig = rig_lines(names, coords, names[0], asset.skin, sk.bones)
+    return write_pair(obj_path, rig_path, asset.vertices, asset.faces, rig)
