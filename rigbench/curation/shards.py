@@ -43,13 +43,14 @@ __all__ = [
 # Dictionary-encode the repetitive string columns only: on the float
 # columns (points, vertices) a dictionary never pays and costs half the
 # write time (measured: 1.8 s -> 1.0 s and 70 -> 54 MB for 399 synth rows).
-_SHARD_DICT = ["format", "category", "category_source", "names", "labels", "groups", "flags", "warnings"]
+SHARD_DICTIONARY_COLUMNS = ["format", "category", "category_source", "names", "labels", "groups", "flags", "warnings"]
 _MANIFEST_DICT = ["format", "status", "reason", "category"]
 # Small row groups so a reader can fetch one asset without decoding a
 # whole shard: a row is ~0.2-2 MB (8,192 points + normals + the mesh).
 ROW_GROUP_ROWS = 32
-# Fixed writer options: what makes the bytes reproducible across runs.
-_WRITER = {"compression": "zstd", "compression_level": 3, "version": "2.6", "write_statistics": True,
+# Fixed writer options: what makes the bytes reproducible across runs. Every
+# Parquet file rigbench writes (shards, split shards, token shards) uses them.
+WRITER_OPTIONS = {"compression": "zstd", "compression_level": 3, "version": "2.6", "write_statistics": True,
            "data_page_size": 1 << 20,
            # "item" list fields, as in SHARD_SCHEMA, so a read-back schema equals the declared one
            "use_compliant_nested_type": False}
@@ -185,8 +186,8 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
             if state["writer"] is None:
                 path = shard_dir / f"{prefix}-{len(entries):05d}.parquet"
                 tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-                dict_cols = [c for c in _SHARD_DICT if c in schema.names]
-                writer = pq.ParquetWriter(str(tmp), schema, use_dictionary=dict_cols, **_WRITER)
+                dict_cols = [c for c in SHARD_DICTIONARY_COLUMNS if c in schema.names]
+                writer = pq.ParquetWriter(str(tmp), schema, use_dictionary=dict_cols, **WRITER_OPTIONS)
                 state.update(path=path, tmp=tmp, writer=writer)
             state["buf"].append(load())
             state["over"].append(rest[0] if rest else None)
@@ -211,7 +212,7 @@ def write_manifest(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
     table = py_table(sorted(records, key=lambda r: r["path"]), MANIFEST_SCHEMA)
     path = out / "manifest.parquet"
     with atomic_path(path) as tmp:
-        pq.write_table(table, str(tmp), row_group_size=4096, use_dictionary=_MANIFEST_DICT, **_WRITER)
+        pq.write_table(table, str(tmp), row_group_size=4096, use_dictionary=_MANIFEST_DICT, **WRITER_OPTIONS)
     entry = file_entry(out, path)
     entry.pop("bytes")
     return entry

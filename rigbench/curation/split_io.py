@@ -40,15 +40,14 @@ import pyarrow.parquet as pq
 from ..errors import SplitError
 from ..schema import ASSIGNMENT_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA, SPLIT_SCHEMA
 from .dataset import Dataset, open_dataset
-from .shards import ROW_GROUP_ROWS, file_entry
+from .shards import ROW_GROUP_ROWS, WRITER_OPTIONS, file_entry
 from .split import SPLITS, SplitConfig, SplitResult, assign_splits
 
 __all__ = ["META_COLUMNS", "SplitSummary", "read_previous", "run_split"]
 
 META_COLUMNS = ["asset_id", "source", "format", "category", "n_joints", "group_id"]
-# Same fixed options as the curated shards (shards.py): reproducible bytes.
-_WRITER = {"compression": "zstd", "compression_level": 3, "version": "2.6", "write_statistics": True,
-           "use_dictionary": True, "data_page_size": 1 << 20}
+# The curated shards' fixed options (reproducible bytes), dictionary-encoding every column.
+SPLIT_WRITER_OPTIONS = {**WRITER_OPTIONS, "use_dictionary": True}
 _REFERENCE_COLUMNS = ("asset_id", "split", "group_id", "stratum", "source")
 
 
@@ -119,7 +118,7 @@ class _Sink:
             self.close()
         if self.writer is None:
             self.path = self.folder / f"{self.split}-{len(self.entries):05d}.parquet"
-            self.writer = pq.ParquetWriter(str(self.path), SPLIT_SCHEMA, **_WRITER)
+            self.writer = pq.ParquetWriter(str(self.path), SPLIT_SCHEMA, **SPLIT_WRITER_OPTIONS)
         self.buf.append(table)
         self.buffered += table.num_rows
         self.rows += table.num_rows
@@ -175,7 +174,7 @@ def _write_assignment(folder: Path, meta: pa.Table, result: SplitResult) -> tupl
             "group_id": np.asarray(meta.column("group_id").to_pylist(), dtype=object)[order]}
     table = pa.table({k: pa.array(v.tolist(), pa.string()) for k, v in cols.items()}).cast(ASSIGNMENT_SCHEMA)
     parquet = folder / "split.parquet"
-    pq.write_table(table, str(parquet), row_group_size=1 << 16, **_WRITER)
+    pq.write_table(table, str(parquet), row_group_size=1 << 16, **SPLIT_WRITER_OPTIONS)
     source = np.asarray(meta.column("source").to_pylist(), dtype=object)[order]
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")

@@ -107,13 +107,13 @@ def _open(root: Path, index_dir: str | None, journal: dict[str, Any]) -> Dataset
 
 def _writer_options(index_dir: str | None) -> tuple[dict[str, Any], Any, pa.Schema]:
     # The same fixed options as the writer that made the shards: identical bytes for identical rows.
-    from ..curation.shards import _SHARD_DICT, _WRITER
+    from ..curation.shards import SHARD_DICTIONARY_COLUMNS, WRITER_OPTIONS
 
     if index_dir is None:
-        return dict(_WRITER), _SHARD_DICT, SHARD_SCHEMA
-    from ..curation.split_io import _WRITER as SPLIT_WRITER
+        return dict(WRITER_OPTIONS), SHARD_DICTIONARY_COLUMNS, SHARD_SCHEMA
+    from ..curation.split_io import SPLIT_WRITER_OPTIONS
 
-    opts = dict(SPLIT_WRITER)
+    opts = dict(SPLIT_WRITER_OPTIONS)
     return opts, opts.pop("use_dictionary"), SPLIT_SCHEMA
 
 

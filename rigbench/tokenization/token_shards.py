@@ -33,6 +33,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..curation.dataset import Dataset, open_dataset
+from ..curation.shards import WRITER_OPTIONS
 from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
 from ..schema import SCHEMA_VERSION, TOKEN_SCHEMA
 from .dataset_ops import read_skeletons, writing
@@ -42,9 +43,7 @@ from .tokenizers import SCHEMES, Tokenizer, get_tokenizer
 __all__ = ["SchemeStats", "TokenizeSummary", "parse_schemes", "tokenize_dataset"]
 
 ROWS_PER_FILE = 65536  # token rows are small (~1 KB): one file holds many
-_WRITER = {"compression": "zstd", "compression_level": 3, "version": "2.6", "write_statistics": True,
-           "use_dictionary": ["split", "category"], "data_page_size": 1 << 20,
-           "use_compliant_nested_type": False}
+_WRITER = {**WRITER_OPTIONS, "use_dictionary": ["split", "category"]}
 
 
 def parse_schemes(names: Sequence[str]) -> list[str]:
