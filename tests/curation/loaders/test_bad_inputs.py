@@ -7,6 +7,7 @@ crash (a segfault in a format library) fails the test instead of the run.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -71,7 +72,8 @@ def test_bad_inputs_give_one_line_errors(corpus, tmp_path):
     cases = make_cases(tmp_path)
     # A truncated file may still be loadable (a cut inside trailing data the
     # loader never reads); then it must load cleanly, with exit 0.
-    with ThreadPoolExecutor(4) as pool:
+    # One case per core: more would make the 10 s per-case limit measure the queue, not the loader.
+    with ThreadPoolExecutor(os.cpu_count() or 2) as pool:
         results = list(pool.map(cli, cases))
     problems = []
     for path, res in zip(cases, results):
