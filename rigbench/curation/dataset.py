@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ import pyarrow.parquet as pq
 
 from ..errors import RigbenchError
 
-__all__ = ["Dataset", "open_dataset"]
+__all__ = ["Dataset", "dataset_lock", "open_dataset"]
 
 
 @dataclass(frozen=True)
@@ -111,3 +112,16 @@ def open_dataset(out: str | Path, *, verify: bool = False, index_dir: str | None
             if digest != entry["sha256"]:
                 raise RigbenchError(f"{root}: {entry['path']} does not match its sha256 in index.json")
     return Dataset(base, index)
+
+
+@contextmanager
+def dataset_lock(root: Path, command: str = "rigbench") -> Iterator[None]:
+    """Hold ``root/.lock`` while ``command`` writes the dataset: two writers would interleave files."""
+    import fcntl
+
+    with open(Path(root) / ".lock", "w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            raise RigbenchError(f"{root}: another {command} run is writing this folder") from err
+        yield

@@ -15,9 +15,8 @@ import hashlib
 import os
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -28,6 +27,7 @@ import pyarrow as pa
 from ..errors import RigbenchError
 from ..schema import STATUSES
 from .cache import ResultCache
+from .dataset import dataset_lock
 from .discover import Discovery, Input, discover
 from .shards import write_index, write_manifest, write_shards
 from .work import FileResult, FileTask, WorkConfig
@@ -150,21 +150,8 @@ def curate(raw: str | Path, out: str | Path, config: CurateConfig | None = None,
     threading.Thread(target=_import_matplotlib, daemon=True).start()
     raw, out = Path(raw), Path(out)
     _prepare_out(raw, out)
-    with _locked(out):
+    with dataset_lock(out, "rigbench curate"):
         return _curate(raw, out, config, progress, t0)
-
-
-@contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """Hold OUT/.lock: two runs writing one dataset would interleave their files."""
-    import fcntl
-
-    with open(out / ".lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            raise RigbenchError(f"{out}: another rigbench curate run is writing this folder") from err
-        yield
 
 
 def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | None, t0: float) -> CurateSummary:

@@ -26,7 +26,6 @@ import json
 import os
 from collections import Counter
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,13 +34,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..curation.dataset import Dataset, open_dataset
+from ..curation.dataset import Dataset, dataset_lock, open_dataset
 from ..errors import RigbenchError
 from ..schema import SHARD_SCHEMA, SPLIT_SCHEMA
 from ..skeleton import Skeleton
 from .labels import Labeler, RuleLabeler
 
-__all__ = ["LabelSummary", "label_dataset", "label_file", "read_skeletons", "row_skeleton", "writing"]
+__all__ = ["LabelSummary", "label_dataset", "label_file", "read_skeletons", "row_skeleton"]
 
 _JOURNAL = ".label-journal.json"
 _LABEL_TYPE = pa.list_(pa.string())
@@ -156,19 +155,6 @@ def _write_json(path: Path, obj: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-@contextmanager
-def writing(root: Path) -> Iterator[None]:
-    """Hold ``OUT/.lock`` (the lock ``rigbench curate`` takes): two writers would interleave files."""
-    import fcntl
-
-    with open(root / ".lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            raise RigbenchError(f"{root}: another rigbench run is writing this folder") from err
-        yield
-
-
 def label_dataset(
     out: str | Path,
     labeler: Labeler | None = None,
@@ -185,7 +171,7 @@ def label_dataset(
     root = Path(out)
     if not root.is_dir():
         open_dataset(root)  # its one-line error for a missing folder
-    with writing(root):
+    with dataset_lock(root):
         return _label_dataset(root, labeler or RuleLabeler(), on_total, on_rows)
 
 

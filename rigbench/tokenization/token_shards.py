@@ -32,11 +32,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..curation.dataset import Dataset, open_dataset
+from ..curation.dataset import Dataset, dataset_lock, open_dataset
 from ..curation.shards import WRITER_OPTIONS
 from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
 from ..schema import SCHEMA_VERSION, TOKEN_SCHEMA
-from .dataset_ops import read_skeletons, writing
+from .dataset_ops import read_skeletons
 from .labels import RuleLabeler
 from .tokenizers import SCHEMES, Tokenizer, get_tokenizer
 
@@ -210,7 +210,7 @@ def tokenize_dataset(
         on_total(sum(int(e.get("rows", 0)) for e in ds.index["files"]))
     if not write:
         return _run(root, ds, tokenizers, summary, None, on_rows)
-    with writing(root):
+    with dataset_lock(root):
         return _run(root, ds, tokenizers, summary, root / "tokens", on_rows)
 
 
