@@ -1,19 +1,21 @@
 """Learned vs rule-based semantic labeler, joint names hidden, on held-out synth skeletons.
 
     OMP_NUM_THREADS=1 python bench/bench_labeler.py [--n-train 1000] [--steps 1500] [--n-test 200]
-        [--real ../shared/corpus/quaternius-glb] [--out RUN/]
+        [--real ../shared/corpus/quaternius-glb] [--data OUT ...] [--out RUN/]
 
 Trains ``rigbench.models.labeler`` on ``--n-train`` procedural skeletons
-(seed 0; plus the rule-labelled real skeletons of ``--real`` when given),
-then labels ``--n-test`` skeletons of another seed with it and with
+(seed 0) plus the rule-labelled real skeletons of ``--real`` (rigged files)
+and ``--data`` (curated datasets, each row's category) when given: the
+training set of ``rigbench train-labeler``, built by the same functions.
+Then labels ``--n-test`` skeletons of another seed with it and with
 ``RuleLabeler(use_names=False)`` (topology and geometry only; the learned
 labeler never reads names). Prints per-joint accuracy overall, without the
 braid class (the generator names braids "Hair": names-hidden rules cannot
-tell braid from hair strands either), and per category. With ``--real``,
-every other real skeleton (sorted by path) joins the training set and the
+tell braid from hair strands either), and per category. With real
+skeletons, every other one (sorted by path) joins the training set and the
 rest are held out: printed is the agreement of both names-hidden labelers
-with the names-reading rule labeler on the held-out real skeletons. ``--out`` saves the trained labeler
-(``rigbench label --model RUN/``).
+with the names-reading rule labeler on the held-out real skeletons.
+``--out`` saves the trained labeler (``rigbench label --model RUN/``).
 """
 
 from __future__ import annotations
@@ -27,8 +29,9 @@ import torch
 
 from rigbench.models.labeler import (
     LabelerConfig,
+    dataset_samples,
+    folder_samples,
     load_labeler,
-    rule_samples,
     save_labeler,
     synth_samples,
     train_labeler,
@@ -47,23 +50,6 @@ def _accuracy(labeler, samples) -> dict[str, tuple[int, int]]:
     return {k: (v[0], v[1]) for k, v in out.items()}
 
 
-def _real(folder: Path) -> list:
-    from rigbench.curation.loaders import load
-    from rigbench.errors import RigbenchError
-
-    pairs = []
-    for path in sorted(folder.rglob("*")):
-        if path.suffix.lower() not in (".glb", ".gltf", ".fbx", ".usd", ".usda", ".usdz"):
-            continue
-        try:
-            for a in load(path):
-                if a.n_trees == 1 and a.skeleton.n_joints >= 5:
-                    pairs.append((a.skeleton, None))
-        except RigbenchError:
-            continue
-    return rule_samples(pairs)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n-train", type=int, default=1000)
@@ -71,13 +57,15 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1500)
     ap.add_argument("--batch-size", type=int, default=16)
     ap.add_argument("--real", type=Path, default=None, help="folder of real rigged files, rule-labelled")
+    ap.add_argument("--data", type=Path, nargs="*", default=[],
+                    help="curated datasets whose rows join --real (rule-labelled, each row's category)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
 
     train = synth_samples(args.n_train, seed=0)
     test = synth_samples(args.n_test, seed=12345)
-    real = _real(args.real) if args.real else []
+    real = (folder_samples(args.real) if args.real else []) + dataset_samples(args.data)[0]
     real, held = real[0::2], real[1::2]
     n_test = sum(s.skeleton.n_joints for s in test)
     print(f"train: {len(train)} synth skeletons ({sum(s.skeleton.n_joints for s in train)} joints)"

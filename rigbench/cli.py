@@ -44,6 +44,7 @@ COMMAND_MODULES = (
     "synth",
     "tokenize",
     "train",  # train + predict (rigbench.models; needs the train extra)
+    "train_labeler",  # train-labeler (rigbench.models.labeler; needs the train extra)
 )
 for _name in COMMAND_MODULES:
     importlib.import_module(f"{__package__}.commands.{_name}").register(app)

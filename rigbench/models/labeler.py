@@ -15,7 +15,10 @@ the query. Two heads predict the class: the humanoid classes for category
 
 ``LearnedLabeler`` implements ``rigbench.tokenization.labels.Labeler``;
 ``train_labeler`` fits one on ``Sample`` s (``synth_samples``: generator
-labels; ``rule_samples``: rule-labelled real skeletons); ``save_labeler`` /
+labels; ``rule_samples``: rule-labelled real skeletons, read from curated
+datasets by ``dataset_samples`` or from rigged files by ``folder_samples``;
+``rigbench train-labeler`` and ``bench/bench_labeler.py`` build their
+training sets with these); ``save_labeler`` /
 ``load_labeler`` write and read ``RUN/labeler.safetensors`` plus
 ``RUN/labeler.json`` (config and class lists).
 """
@@ -39,8 +42,8 @@ from ..errors import RigbenchError
 from ..resources import taxonomy
 from ..skeleton import Skeleton
 
-__all__ = ["LabelerConfig", "LearnedLabeler", "Sample", "features", "graph_relations", "load_labeler",
-           "rule_samples", "save_labeler", "synth_samples", "train_labeler"]
+__all__ = ["LabelerConfig", "LearnedLabeler", "Sample", "dataset_samples", "features", "folder_samples",
+           "graph_relations", "load_labeler", "rule_samples", "save_labeler", "synth_samples", "train_labeler"]
 
 MAX_SPD = 15  # tree distances above this share one bias: far joints are told apart by geometry
 N_FREQS = 4  # Fourier octaves per coordinate
@@ -241,14 +244,69 @@ def synth_samples(n: int, seed: int, categories: Sequence[str] | None = None) ->
 
 def rule_samples(skeletons: Iterable[tuple[Skeleton, str | None]]) -> list[Sample]:
     """Real (skeleton, category) pairs labelled by the names-and-topology ``RuleLabeler``."""
-    from ..curation.categories import infer_category
     from ..tokenization.labels import RuleLabeler
 
-    out = []
-    for sk, cat in skeletons:
-        cat = cat or infer_category(sk)[0]
-        out.append(Sample(sk, cat, RuleLabeler().label(sk, cat)[0]))
-    return out
+    rule = RuleLabeler()
+    return [_rule_sample(rule, sk, cat) for sk, cat in skeletons]
+
+
+def _rule_sample(rule, skeleton: Skeleton, category: str | None) -> Sample:
+    from ..curation.categories import infer_category
+
+    category = category or infer_category(skeleton)[0]
+    return Sample(skeleton, category, rule.label(skeleton, category)[0])
+
+
+def dataset_samples(outs: Iterable[str | Path]) -> tuple[list[Sample], list[str]]:
+    """Every row of the curated datasets ``outs``, rule-labelled with its own category.
+
+    The shards' stored labels are not used (they may come from a learned
+    labeler: training on them would learn that labeler back). Returns
+    (samples, one reason per skipped row: unreadable skeleton, unknown
+    category, rule labeler refusal). A missing or half-written dataset is
+    a one-line ``RigbenchError`` naming it, before anything is read.
+    """
+    from ..curation.dataset import open_dataset
+    from ..tokenization.dataset_ops import read_skeletons
+    from ..tokenization.labels import RuleLabeler
+
+    datasets = [open_dataset(out) for out in outs]  # every folder checked before any training data is read
+    rule = RuleLabeler()
+    samples: list[Sample] = []
+    skipped: list[str] = []
+    for ds in datasets:
+        for row, sk, error in read_skeletons(ds):
+            where = f"{ds.root}: {str(row['asset_id'])[:12]}"
+            if sk is None:
+                skipped.append(f"{where}: {error}")
+            elif row["category"] is not None and row["category"] not in CATEGORIES:
+                skipped.append(f"{where}: unknown category {row['category']!r}")
+            else:
+                try:
+                    samples.append(_rule_sample(rule, sk, row["category"]))
+                except RigbenchError as err:
+                    skipped.append(f"{where}: {err}")
+    return samples, skipped
+
+
+def folder_samples(folder: str | Path, min_joints: int = 5) -> list[Sample]:
+    """The rule-labelled single-tree skeletons (>= ``min_joints``) of the rigged files under ``folder``.
+
+    Files found as curation finds them (``discover``: a RigNet pair is one
+    input), sorted by path; unreadable files and multi-tree assets are
+    skipped. Categories are inferred from the skeletons (raw files carry none).
+    """
+    from ..curation.discover import discover
+    from ..curation.loaders import load
+
+    pairs: list[tuple[Skeleton, str | None]] = []
+    for inp in discover(folder).inputs:
+        try:
+            assets = load(inp.abspath)
+        except RigbenchError:
+            continue
+        pairs += [(a.skeleton, None) for a in assets if a.n_trees == 1 and a.skeleton.n_joints >= min_joints]
+    return rule_samples(pairs)
 
 
 # -- training -----------------------------------------------------------------
@@ -311,8 +369,11 @@ def train_labeler(samples: Sequence[Sample], config: LabelerConfig = LabelerConf
 
 
 # -- checkpoints --------------------------------------------------------------
-def save_labeler(labeler: LearnedLabeler, run: str | Path) -> Path:
-    """Write ``run/labeler.safetensors`` and ``run/labeler.json``; returns ``run``."""
+def save_labeler(labeler: LearnedLabeler, run: str | Path, trained_on: dict | None = None) -> Path:
+    """Write ``run/labeler.safetensors`` and ``run/labeler.json``; returns ``run``.
+
+    ``trained_on``: a JSON-able record of the training data, kept in labeler.json.
+    """
     from safetensors.torch import save_model
 
     run = Path(run)
@@ -320,6 +381,8 @@ def save_labeler(labeler: LearnedLabeler, run: str | Path) -> Path:
     save_model(labeler.model, str(run / "labeler.safetensors"))
     meta = {"kind": "labeler", "config": dataclasses.asdict(labeler.model.config), "classes": labeler.classes,
             "n_features": N_FEATURES, "max_spd": MAX_SPD}
+    if trained_on is not None:
+        meta["trained_on"] = trained_on
     (run / "labeler.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
     return run
 
@@ -339,12 +402,22 @@ def load_labeler(run: str | Path) -> LearnedLabeler:
         classes = {k: list(meta["classes"][k]) for k in ("humanoid", "tetrapod")}
         if meta.get("n_features") != N_FEATURES or meta.get("max_spd") != MAX_SPD:
             raise ValueError("features of another rigbench version")
-    except (ValueError, KeyError, TypeError) as err:
+        sizes = (config.n_layer, config.n_head, config.n_embd)
+        if not all(isinstance(v, int) and v > 0 for v in sizes) or config.n_embd % config.n_head:
+            raise ValueError(f"bad model size n_layer, n_head, n_embd = {sizes}")
+        tax = taxonomy()
+        unknown = [c for k, v in classes.items() for c in v if c not in tax[k]["classes"]]
+        if unknown:  # labels outside the taxonomy would have no group
+            raise ValueError(f"classes not in the taxonomy: {', '.join(map(str, unknown[:3]))}")
+    except (OSError, ValueError, KeyError, TypeError) as err:
         raise RigbenchError(f"{meta_path}: unreadable labeler config ({err})") from err
     model = GraphTransformer(config, len(classes["humanoid"]), len(classes["tetrapod"]))
     try:
         load_model(model, str(weights))
     except (RuntimeError, OSError, SafetensorError) as err:
-        raise RigbenchError(f"{weights}: weights do not fit the labeler config ({str(err).splitlines()[0]})") from err
+        why = " ".join(str(err).split())[:160]  # torch's message spans lines: one line, the first mismatches
+        raise RigbenchError(f"{weights}: weights do not fit the labeler config ({why})") from err
+    if not all(bool(torch.isfinite(t).all()) for t in model.state_dict().values()):
+        raise RigbenchError(f"{weights}: corrupt labeler weights (NaN or infinite values)")
     model.eval()
     return LearnedLabeler(model, classes)

@@ -116,3 +116,21 @@ def test_load_errors_name_the_folder(tmp_path):
 def test_train_without_samples_is_a_clear_error():
     with pytest.raises(RigbenchError, match="no samples"):
         train_labeler([], TINY)
+
+
+def test_load_rejects_configs_that_cannot_build_or_label(trained, tmp_path):
+    import json
+
+    labeler, _ = trained
+    for name, edit, needle in (
+        ("size", lambda m: m["config"].update(n_layer="two"), "bad model size"),
+        ("heads", lambda m: m["config"].update(n_head=3), "bad model size"),  # 32 % 3: attention cannot split
+        ("classes", lambda m: m["classes"]["humanoid"].append("tentacle"), "not in the taxonomy: tentacle"),
+    ):
+        run = save_labeler(labeler, tmp_path / name, trained_on={"synth": 8})
+        meta = json.loads((run / "labeler.json").read_text())
+        assert meta["trained_on"] == {"synth": 8}
+        edit(meta)
+        (run / "labeler.json").write_text(json.dumps(meta))
+        with pytest.raises(RigbenchError, match=needle):
+            load_labeler(run)
