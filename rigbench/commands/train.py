@@ -33,6 +33,8 @@ def train(
     bins: Annotated[int, typer.Option(min=2, help="Coordinate bins")] = 128,
     seed: Annotated[int, typer.Option(help="Seed of weights, data order and augmentation")] = 0,
     augment: Annotated[bool, typer.Option(help="Scale / translation / rotation-about-Y augmentation")] = True,
+    rotate: Annotated[float, typer.Option(min=0.0, max=180.0, help="Augmentation: largest rotation about "
+                                          "the up axis, degrees")] = 15.0,
     log_every: Annotated[int, typer.Option(min=1, help="Steps between loss-log lines")] = 10,
     ckpt_every: Annotated[int, typer.Option(min=1, help="Steps between checkpoints")] = 500,
     resume: Annotated[bool, typer.Option(
@@ -50,7 +52,8 @@ def train(
     from ..models.train import train as run_training
 
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, min_lr=lr / 10, warmup=warmup, seed=seed,
-                      tokenizer=tokenizer, bins=bins, augment=augment, log_every=log_every, ckpt_every=ckpt_every)
+                      tokenizer=tokenizer, bins=bins, augment=augment, rotate_deg=rotate, log_every=log_every,
+                      ckpt_every=ckpt_every)
     columns = (TextColumn("train"), BarColumn(), TextColumn("{task.completed}/{task.total} loss {task.fields[loss]}"),
                TimeRemainingColumn())
     with Progress(*columns, transient=True) as bar:

@@ -24,6 +24,12 @@ class ModelConfig:
     name: str = "tiny"
     # -- decoder (OPT-style: pre-LN, learned positions, GELU MLP)
     vocab_size: int = 132  # tokenizer vocab (bins + PAD, BOS, EOS, GROUP); set from the tokenizer
+    bins: int = 128  # coordinate bins (ids 0 .. bins-1 of the vocab); set from the tokenizer
+    # Token features added to the token embedding: the token's slot in its 6-token joint tuple
+    # (x y z px py pz, or BOS / GROUP / other) and Fourier features of a coordinate's bin value.
+    # Learned absolute positions alone make the model learn "which coordinate comes next" again at
+    # every position, and positions past the typical length are seldom trained.
+    token_features: bool = True
     block_size: int = 2560  # most skeleton tokens per sequence (BOS ... EOS): 400 joints; longer are skipped
     n_layer: int = 2
     n_head: int = 4

@@ -5,7 +5,11 @@ Sequence layout (DESIGN §Models)::
     [shape tokens (n_latents), CLS, density] BOS GROUP x y z px py pz ... EOS
      \\________ conditioning prefix ______/ \\______ skeleton tokens ______/
 
-The decoder is pre-LN with learned positions over the whole layout; every
+Each skeleton token's embedding is its token embedding plus (``token_features``)
+a slot embedding (x, y, z, px, py, pz of its joint tuple; BOS; GROUP; other)
+and, for coordinates, a projection of Fourier features of the bin value, so
+the model knows what it is predicting at any position and that neighbouring
+bins are near. The decoder is pre-LN with learned positions over the whole layout; every
 block is causal self-attention, then cross-attention whose keys/values are
 the conditioning prefix, then the MLP. Main-bone conditioning needs no extra
 slot: the given main bones are the head of the skeleton tokens (the
@@ -27,12 +31,14 @@ import torch.nn.functional as F
 
 from .config import ModelConfig
 from .density import DensityInterval
-from .encoder import ShapeEncoder
+from .encoder import FourierFeatures, ShapeEncoder
 from .layers import MLP, CrossAttention, LayerCache, SelfAttention
 
 __all__ = ["AUX_WEIGHT", "Block", "KVCache", "SkeletonModel"]
 
 AUX_WEIGHT = 0.1  # the CLS / density-level head is a side task; keep it from dominating the token loss
+N_SLOTS = 9  # x y z px py pz, BOS, GROUP (any group token), other (EOS, PAD)
+BIN_FREQS = 6  # Fourier octaves of a coordinate's bin value: the finest resolves ~1/64 of the range
 
 
 @dataclass
@@ -41,6 +47,7 @@ class KVCache:
 
     layers: list[LayerCache] = field(default_factory=list)
     length: int = 0
+    n_coord: torch.Tensor | None = None  # (B,) coordinate tokens fed so far (the tuple slot of the next)
 
 
 class Block(nn.Module):
@@ -71,6 +78,10 @@ class SkeletonModel(nn.Module):
         self.aux_head = nn.Linear(c.n_embd, c.n_cls + c.n_density)
         self.wte = nn.Embedding(c.vocab_size, c.n_embd)
         self.wpe = nn.Embedding(c.n_cond + c.block_size, c.n_embd)
+        if c.token_features:
+            self.slot_emb = nn.Embedding(N_SLOTS, c.n_embd)
+            self.bin_fourier = FourierFeatures(BIN_FREQS)
+            self.bin_in = nn.Linear(1 + 2 * BIN_FREQS, c.n_embd)
         self.drop = nn.Dropout(c.dropout)
         self.blocks = nn.ModuleList(Block(c) for _ in range(c.n_layer))
         self.ln_f = nn.LayerNorm(c.n_embd)
@@ -136,6 +147,8 @@ class SkeletonModel(nn.Module):
         T = idx.shape[1]
         start = 0 if cache is None else cache.length
         tok = self.wte(idx)  # (B, T, C)
+        if self.config.token_features:
+            tok = tok + self._token_features(idx, cache)
         if start == 0:
             x = torch.cat([cond, tok], 1)
         else:
@@ -153,6 +166,20 @@ class SkeletonModel(nn.Module):
             cache.length = start + L
         x = self.ln_f(x[:, L - T :])  # skeleton-token positions only
         return self.lm_head(x)
+
+    def _token_features(self, idx: torch.Tensor, cache: KVCache | None) -> torch.Tensor:
+        """(B, T) ids -> (B, T, C): slot embedding + bin-value features (coordinates only)."""
+        c = self.config
+        is_coord = idx < c.bins
+        before = cache.n_coord if cache is not None and cache.n_coord is not None else idx.new_zeros(idx.shape[0])
+        count = before[:, None] + is_coord.long().cumsum(1)  # coordinates up to and including each token
+        special = torch.where(idx == c.bins + 1, 6, torch.where(idx >= c.bins + 3, 7, 8))  # BOS, GROUP*, other
+        slot = torch.where(is_coord, (count - 1) % 6, special)
+        if cache is not None:
+            cache.n_coord = count[:, -1]
+        value = ((idx.clamp(max=c.bins - 1).float() + 0.5) / c.bins - 0.5)[..., None]  # (B, T, 1)
+        feats = self.bin_in(self.bin_fourier(value)) * is_coord[..., None]
+        return self.slot_emb(slot) + feats
 
     def forward(
         self,

@@ -63,6 +63,7 @@ class TrainConfig:
     bins: int = 128
     split: str = "train"
     augment: bool = True
+    rotate_deg: float = 15.0  # augmentation: rotation about the up axis in [-r, r] (0: none)
     bucket: int = 8  # batches per length-bucketing pool (1: none); less padding, same rows per epoch
     log_every: int = 10
     ckpt_every: int = 500
@@ -207,9 +208,10 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
         tcfg = dataclasses.replace(saved, steps=tcfg.steps)
         tok = get_tokenizer(tcfg.tokenizer, bins=tcfg.bins)
     else:
-        mcfg = get_config(model, vocab_size=tok.vocab.size) if isinstance(model, str) else model
-        if mcfg.vocab_size != tok.vocab.size:
-            raise RigbenchError(f"model vocab {mcfg.vocab_size} != tokenizer {tcfg.tokenizer!r} vocab {tok.vocab.size}")
+        mcfg = get_config(model, vocab_size=tok.vocab.size, bins=tok.bins) if isinstance(model, str) else model
+        if mcfg.vocab_size != tok.vocab.size or mcfg.bins != tok.bins:
+            raise RigbenchError(f"model vocab {mcfg.vocab_size} ({mcfg.bins} bins) != tokenizer "
+                               f"{tcfg.tokenizer!r} vocab {tok.vocab.size} ({tok.bins} bins)")
     files = split_files(data, tcfg.split)
     torch.manual_seed(tcfg.seed)  # same initial weights on every rank
     net = SkeletonModel(mcfg).to(dev)
@@ -235,8 +237,9 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
     if rank == 0 and resume:  # drop log lines past the checkpoint: the resumed run rewrites them
         kept = [x for x in (run / "loss.jsonl").read_text().splitlines() if x.strip() and json.loads(x)["step"] <= step]
         (run / "loss.jsonl").write_text("".join(x + "\n" for x in kept))
+    aug = Augment(rotate_deg=tcfg.rotate_deg) if tcfg.augment else Augment.none()
     stream = ShardStream(files, tok, n_points=mcfg.n_points, block_size=mcfg.block_size, seed=tcfg.seed,
-                         rank=rank, world=world, aug=Augment() if tcfg.augment else Augment.none())
+                         rank=rank, world=world, aug=aug)
     ddp = world > 1
     model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[dev] if cuda else None) if ddp else net
     batches = stream.batches(tcfg.batch_size, positions[rank], pool=tcfg.bucket)
