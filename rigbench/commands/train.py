@@ -73,6 +73,9 @@ def predict(
     density: Annotated[str, typer.Option(help="Density level 1, 2, 3 (bone count [0,50], (50,150], >150) or auto")
                        ] = "auto",
     cls: Annotated[str, typer.Option(help="humanoid-main, humanoid-aux, non-humanoid, or auto")] = "auto",
+    constrain_density: Annotated[bool, typer.Option(
+        help="Keep the joint count inside the density level's interval (EOS from its lower edge, forced at its "
+             "upper); off: the density token only conditions the model")] = False,
     main_bones: Annotated[str | None, typer.Option(
         help="Main bones to continue from: a JSON file, a folder of <asset_id>.json, or gt "
              "(with --cls humanoid-aux to ask for auxiliary groups)")] = None,
@@ -99,7 +102,7 @@ def predict(
         summary = run_predict(run, data, out, split=split, density=density, cls=cls, main_bones=main_bones,
                               batch_size=batch_size, greedy=greedy, temperature=temperature, top_p=top_p,
                               max_new_tokens=max_new_tokens, seed=seed, limit=limit, device=device,
-                              progress=lambda n: bar.advance(task, n))
+                              constrain_density=constrain_density, progress=lambda n: bar.advance(task, n))
     typer.echo(f"wrote {summary.written} predictions ({split}) to {out}: mean {summary.mean_joints:.1f} joints, "
                f"{summary.failed} failed (failures.jsonl)")
 

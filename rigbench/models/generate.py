@@ -13,7 +13,9 @@ the logits at every step so every output decodes to a valid tree:
   joint, and its own voxel is not one already emitted (so decoding never
   has to guess: no collision, no dangling parent);
 - when the token budget leaves no room for another tuple, EOS is forced at
-  the next tuple boundary.
+  the next tuple boundary;
+- optionally (``joint_ranges``, e.g. the interval of the chosen density
+  level) EOS only once the sequence holds ``lo`` joints, and forced at ``hi``.
 
 ``generate`` returns the generated ids per sequence (prompt excluded);
 ``decode_outputs`` turns them into skeletons through the tokenizer.
@@ -43,6 +45,8 @@ class GrammarState:
     opened: bool = False  # a grouped sequence has emitted its first GROUP
     voxels: dict[int, dict[int, set[int]]] = field(default_factory=dict)  # x -> y -> {z}
     done: bool = False
+    min_joints: int = 1  # EOS allowed from this many joints on (prompt joints included)
+    max_joints: int | None = None  # EOS forced at this many
 
 
 class JointGrammar:
@@ -56,9 +60,14 @@ class JointGrammar:
         self.bos, self.eos, self.pad = v.bos, v.eos, v.pad
         self.group_ids = list(range(v.group, v.size))
 
-    def start(self, prompt: list[int] | np.ndarray) -> GrammarState:
-        """State after a prompt (BOS, or BOS + a main-bone prefix of whole joints)."""
+    def start(self, prompt: list[int] | np.ndarray, joint_range: tuple[int, int | None] | None = None) -> GrammarState:
+        """State after a prompt (BOS, or BOS + a main-bone prefix of whole joints).
+
+        joint_range: (lo, hi) joints the finished sequence must hold (hi None: no cap).
+        """
         s = GrammarState()
+        if joint_range is not None:
+            s.min_joints, s.max_joints = max(1, int(joint_range[0])), joint_range[1]
         for t in list(np.asarray(prompt).tolist()):
             if t != self.bos:
                 self.advance(s, int(t))
@@ -94,8 +103,12 @@ class JointGrammar:
                 return m
             # Room for a whole tuple and the EOS after it; otherwise end here.
             room = budget >= 7
+            full = s.max_joints is not None and s.n_joints >= s.max_joints
             if s.n_joints and not s.after_group:
-                m[self.eos] = True
+                if full:
+                    m[self.eos] = True
+                    return m
+                m[self.eos] = s.n_joints >= s.min_joints or not room
                 if self.grouped and budget >= 8:
                     m[self.group_ids] = True
             if room or not m.any():
@@ -150,11 +163,13 @@ def generate(
     use_cache: bool = True,
     generator: torch.Generator | None = None,
     eos_id: int | None = None,
+    joint_ranges: list[tuple[int, int | None]] | None = None,
 ) -> list[np.ndarray]:
     """Generate after ``prompt`` for a batch.
 
     cond: (B, n_cond, C) from ``model.condition``; prompt: (B, T0) ids, the
-    same length for every row (BOS, or BOS + a main-bone prefix). Stops at
+    same length for every row (BOS, or BOS + a main-bone prefix). joint_ranges:
+    per row (lo, hi) joints for the grammar (``JointGrammar.start``). Stops at
     EOS per row (the grammar's, else ``eos_id``; rows already done are fed
     on but ignored) or after ``max_new_tokens``.
     Returns one (n_i,) int64 array per row: the generated ids, EOS included
@@ -164,7 +179,8 @@ def generate(
     B = prompt.shape[0]
     limit = model.config.block_size - prompt.shape[1]
     max_new = min(max_new_tokens, limit)
-    states = [grammar.start(p) for p in prompt.cpu().numpy()] if grammar is not None else None
+    ranges = joint_ranges or [None] * B
+    states = [grammar.start(p, r) for p, r in zip(prompt.cpu().numpy(), ranges)] if grammar is not None else None
     cache = KVCache() if use_cache else None
     seq = prompt
     feed = prompt

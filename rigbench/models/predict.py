@@ -10,7 +10,10 @@ guess from the shape); ``cls`` a class name of ``CLS_NAMES``, its index, or
 ``"auto"``; ``main_bones`` ``None``, ``"gt"`` (the split's own main bones,
 labelled as in training) or a path: a folder of ``<asset_id>.json`` files or
 one JSON file for every asset, ``{"joints", "parents"}`` in the normalized
-frame. Given main bones are tokenized with the run's (semantic) scheme and
+frame. ``constrain_density`` makes the grammar keep the joint count inside
+the chosen (or inferred) level's interval (its learned edges): EOS only once
+the count passes the lower edge, forced at the upper. Off, the density
+token only conditions the model, as in the paper. Given main bones are tokenized with the run's (semantic) scheme and
 prefixed; the model generates the remaining groups (pass ``cls="humanoid-aux"``:
 ``humanoid-main`` asks for main bones only, i.e. an EOS right after them).
 """
@@ -33,7 +36,7 @@ from .data import CLS_NAMES, iter_rows, skeleton_groups, split_files
 from .generate import JointGrammar, generate
 from .train import load_run
 
-__all__ = ["PredictSummary", "predict", "resolve_cls", "resolve_density"]
+__all__ = ["PredictSummary", "level_range", "predict", "resolve_cls", "resolve_density"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,15 @@ def resolve_density(density: str, levels: int) -> int | None:
     if density.isdigit() and 1 <= int(density) <= levels:
         return int(density) - 1
     raise RigbenchError(f"--density {density!r}: expected auto or a level 1..{levels}")
+
+
+def level_range(model, level: int) -> tuple[int, int | None]:
+    """Joint counts (lo, hi) of density ``level`` (0-based) from the model's learned edges:
+    level 0 is [e_0, c_1], level k > 0 is (c_k, c_{k+1}]; the last level has no cap."""
+    e = model.density.edges().detach().cpu().tolist()
+    lo = 1 if level == 0 else int(np.floor(e[level])) + 1
+    hi = None if level == len(e) - 2 else max(lo, int(np.floor(e[level + 1])))
+    return lo, hi
 
 
 def _main_bone_source(main_bones: str | Path | None) -> Callable[[dict], Skeleton | None]:
@@ -121,7 +133,7 @@ def _chunks(rows: Iterable[dict], n: int) -> Iterable[list[dict]]:
 def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = "test", density: str = "auto",
             cls: str = "auto", main_bones: str | Path | None = None, batch_size: int = 8, greedy: bool = False,
             temperature: float = 1.0, top_p: float = 0.95, max_new_tokens: int | None = None, seed: int = 0,
-            limit: int | None = None, device: str | None = None,
+            limit: int | None = None, device: str | None = None, constrain_density: bool = False,
             progress: Callable[[int], None] | None = None) -> PredictSummary:
     """Generate a skeleton for each asset of ``split`` (module doc); returns counts."""
     dev = device or ("cuda" if torch.cuda.is_available() else "cpu")
@@ -157,14 +169,18 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
                 nrm.append(r["normals"][pick])
             B = len(idxs)
             with torch.no_grad():
-                cond, _ = model.condition(
+                cond, aux = model.condition(
                     torch.from_numpy(np.stack(pts)).to(dev), torch.from_numpy(np.stack(nrm)).to(dev),
                     None if klass is None else torch.full((B,), klass, device=dev),
                     None, None if level is None else torch.full((B,), level, device=dev))
             prompt = torch.from_numpy(np.stack([prompts[i] for i in idxs])).to(dev)
             budget = max_new_tokens or c.block_size - prompt.shape[1]
+            ranges = None
+            if constrain_density:
+                levels = aux[:, c.n_cls:].argmax(-1) if level is None else torch.full((B,), level)
+                ranges = [level_range(model, int(k)) for k in levels.tolist()]
             outs = generate(model, cond, prompt, budget, grammar=grammar, greedy=greedy, temperature=temperature,
-                            top_p=top_p, generator=gen, eos_id=tok.vocab.eos)
+                            top_p=top_p, generator=gen, eos_id=tok.vocab.eos, joint_ranges=ranges)
             for i, ids in zip(idxs, outs):
                 aid = chunk[i]["asset_id"]
                 try:

@@ -76,6 +76,34 @@ def test_constrained_sampling_from_a_random_model_always_decodes_to_a_valid_tree
     assert max(n_joints) > 5  # not trivially one-joint outputs
 
 
+@pytest.mark.parametrize("scheme", ["semantic", "dfs"])
+def test_joint_range_bounds_the_joint_count(scheme):
+    tok = get_tokenizer(scheme)
+    grammar = JointGrammar(tok)
+    gen = torch.Generator().manual_seed(0)
+    counts = {}
+    for lo, hi in ((6, 9), (2, 3), (12, None)):
+        model = _model(tok, seed=lo)
+        cond = _cond(model, 3, lo)
+        outs = generate(model, cond, _bos(tok, 3), 300, grammar=grammar, temperature=3.0, top_p=1.0,
+                        generator=gen, joint_ranges=[(lo, hi)] * 3)
+        n = [tok.decode(np.concatenate([[tok.vocab.bos], ids]), strict=True).skeleton.n_joints for ids in outs]
+        assert all(ids[-1] == tok.vocab.eos for ids in outs)
+        assert all(lo <= k and (hi is None or k <= hi) for k in n), (lo, hi, n)
+        counts[(lo, hi)] = n
+    # The masks themselves: below the floor no EOS, at the cap nothing but EOS.
+    joint = [10, 10, 10, 10, 10, 10]
+    prompt = [tok.vocab.bos] + ([tok.vocab.group] if tok.grouped else []) + joint
+    s = grammar.start(prompt, (2, 3))
+    assert not grammar.allowed(s, 100)[tok.vocab.eos] and grammar.allowed(s, 100)[: tok.bins].any()
+    for t in [11, 10, 10, 10, 10, 10]:
+        grammar.advance(s, t)
+    assert grammar.allowed(s, 100)[tok.vocab.eos] and grammar.allowed(s, 100)[: tok.bins].any()
+    for t in [12, 10, 10, 10, 10, 10]:
+        grammar.advance(s, t)
+    assert np.flatnonzero(grammar.allowed(s, 100)).tolist() == [tok.vocab.eos]
+
+
 def test_constrained_continuation_of_a_main_bone_prefix_keeps_the_prefix():
     tok = get_tokenizer("semantic")
     joints = np.array([[0, 0, 0], [0, 0.1, 0], [0, 0.2, 0], [0.1, 0.2, 0]], float)

@@ -9,7 +9,7 @@ torch = pytest.importorskip("torch")
 
 from rigbench.benchmark.predictions import parse_json_prediction  # noqa: E402
 from rigbench.cli import main  # noqa: E402
-from rigbench.models.predict import resolve_cls, resolve_density  # noqa: E402
+from rigbench.models.predict import level_range, resolve_cls, resolve_density  # noqa: E402
 from rigbench.models.train import load_run  # noqa: E402
 from rigbench.tokenization import get_tokenizer  # noqa: E402
 
@@ -103,3 +103,24 @@ def test_predict_with_a_main_bone_file_and_folder(trained, tmp_path):
     (folder / f"{next(out.glob('*.json')).stem}.json").write_text(one.read_text())
     assert main(["predict", str(run), str(ds), "--main-bones", str(folder), "--max-new-tokens", "20",
                  "--out", str(tmp_path / "x")]) == 1  # the other test asset has no main-bone file
+
+
+def test_level_range_follows_the_learned_edges(trained):
+    _, run = trained
+    model, _ = load_run(run)
+    e = model.density.edges().detach().tolist()
+    assert level_range(model, 0) == (1, int(e[1]))
+    assert level_range(model, 1) == (int(e[1]) + 1, int(e[2]))
+    assert level_range(model, 2) == (int(e[2]) + 1, None)
+
+
+def test_predict_constrain_density_keeps_counts_in_the_level(trained, tmp_path):
+    ds, run = trained
+    out = tmp_path / "dens"
+    code = main(["predict", str(run), str(ds), "--split", "test", "--density", "2", "--constrain-density",
+                 "--out", str(out)])
+    assert code == 0
+    model, _ = load_run(run)
+    lo, hi = level_range(model, 1)
+    for f in sorted(out.glob("*.json")):
+        assert lo <= len(json.loads(f.read_text())["joints"]) <= hi
