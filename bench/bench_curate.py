@@ -21,7 +21,7 @@ a fresh folder once per worker count and prints:
 - per-stage in-process times (hash, load, filters, category, sampling,
   fingerprint, cache write, shard write) over the accepted assets among
   the first 300 inputs, and their sum beyond loading as a fraction of the
-  load time (the acceptance target: under 20%);
+  load time (the acceptance target: under 20%); the same in CPU time;
 - resume: a rerun over the finished folder (everything from the cache);
 - for synth: each injected defect's manifest reason against the expected
   one, and clean assets rejected (should be 0).
@@ -138,23 +138,26 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
     from rigbench.curation.dedup import fingerprint
     from rigbench.curation.discover import discover
     from rigbench.curation.filters import filter_asset
+    from rigbench.curation.mesh import triangle_terms
     from rigbench.curation.pipeline import _hash_input
     from rigbench.curation.sampling import sample_surface, seed_for
     from rigbench.curation.shards import write_shards
     from rigbench.curation.work import FileTask, WorkConfig, _curate_asset, _load, warm_up
 
-    def best(fn):  # (best seconds, last value)
-        times, out = [], None
+    def best(fn):  # ((best wall seconds, best CPU seconds of this process), last value)
+        times, cpus, out = [], [], None
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = fn()
             times.append(time.perf_counter() - t0)
-        return min(times), out
+            cpus.append(time.process_time() - c0)
+        return (min(times), min(cpus)), out
 
     cfg = WorkConfig()
     warm_up(cfg)
     names = ("hash", "load", "filters", "category", "sampling", "fingerprint", "cache write", "shard write")
     tot = dict.fromkeys(names, 0.0)
+    cpu = dict.fromkeys(names, 0.0)  # the same, in CPU time: steadier where other jobs share the cores
     accepted = []
     with _tempfile.TemporaryDirectory(prefix="bench_stages_") as tmp:
         cache = ResultCache(Path(tmp), "bench")
@@ -172,32 +175,37 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
             sk = verdict.asset.skeleton
             t_cat, _ = best(lambda sk=sk: infer_category(sk))
 
-            def sample(a=verdict.asset):
-                norm = a.normalized()
-                sample_surface(norm.vertices, norm.faces, n=cfg.points, seed=seed_for(a.asset_id))
-                return norm
-            t_samp, norm = best(sample)
-            t_fp, _ = best(lambda a=verdict.asset, norm=norm: fingerprint(a, norm))
-            result = _curate_asset(task, cfg, asset, t_load)  # the row to cache (its stages timed above)
+            def sample(a=verdict.asset):  # as work._curate_asset: normalize, per-face terms, sample
+                frame = tuple(a.normalization.apply(x) for x in (a.skeleton.joints, a.vertices))
+                terms = triangle_terms(frame[1], a.faces)
+                sample_surface(frame[1], a.faces, n=cfg.points, seed=seed_for(a.asset_id), terms=terms)
+                return frame, terms
+            t_samp, (frame, terms) = best(sample)
+            t_fp, _ = best(lambda a=verdict.asset, frame=frame, terms=terms: fingerprint(a, frame=frame, terms=terms))
+            result = _curate_asset(task, cfg, asset, t_load[0])  # the row to cache (its stages timed above)
             if result.row is None:
                 continue
             t_put, _ = best(lambda result=result: cache.put(result))
             result.row = None
             accepted.append(result)
             for k, dt in zip(names, (t_hash, t_load, t_filt, t_cat, t_samp, t_fp, t_put)):
-                tot[k] += dt
+                tot[k] += dt[0]
+                cpu[k] += dt[1]
         accepted.sort(key=lambda r: r.asset_id)
         rows = [(r.row_bytes or 0, partial(cache.row, r.content_id),
                  {"source": r.path, "group_id": "g-0", "category": r.category,
                   "category_confidence": r.category_confidence, "category_source": r.category_source})
                 for r in accepted]
-        tot["shard write"], _ = best(lambda: write_shards(Path(tmp), iter(rows), 256 << 20))
+        (tot["shard write"], cpu["shard write"]), _ = best(lambda: write_shards(Path(tmp), iter(rows), 256 << 20))
     n = len(accepted)
     if n:
         beyond = sum(v for k, v in tot.items() if k != "load")
         print(f"per-stage ms/asset over {n} accepted assets (in-process, best of {repeats}): "
               + ", ".join(f"{k} {1e3 * v / n:.2f}" for k, v in tot.items())
               + f"; beyond load {1e3 * beyond / n:.2f} ms = {beyond / tot['load']:.0%} of load (target < 20%)")
+        beyond = sum(v for k, v in cpu.items() if k != "load")
+        print("  the same in CPU ms/asset: " + ", ".join(f"{k} {1e3 * v / n:.2f}" for k, v in cpu.items())
+              + f"; beyond load {1e3 * beyond / n:.2f} ms = {beyond / cpu['load']:.0%} of load")
 
 
 def check_synth(raw: Path, out: Path) -> None:

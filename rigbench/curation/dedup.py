@@ -28,7 +28,7 @@ import numpy as np
 
 from ..skeleton import RiggedAsset
 from .loaders import asset_id_of
-from .mesh import cross_rows
+from .mesh import TriangleTerms, row_norms, triangle_terms
 
 __all__ = ["content_hash", "descriptor", "fingerprint", "group_id", "group_ids"]
 
@@ -42,12 +42,12 @@ def content_hash(data: bytes) -> str:
     return asset_id_of(data)
 
 
-def _surface_moments(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _surface_moments(v: np.ndarray, f: np.ndarray, terms: TriangleTerms | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Area-weighted centroid (3,) and per-axis std (3,) of the triangle surface."""
     if len(f) == 0:
         return np.zeros(3), np.zeros(3)
-    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))  # take: ~4x faster than v[idx]
-    area = 0.5 * np.linalg.norm(cross_rows(b - a, c - a), axis=1)
+    a, b, c, _, _, cross = triangle_terms(v, f) if terms is None else terms
+    area = 0.5 * row_norms(cross)
     total = area.sum()
     if total <= 0:
         return np.zeros(3), np.zeros(3)
@@ -57,11 +57,14 @@ def _surface_moments(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return mean, np.sqrt(np.maximum(second - mean * mean, 0.0))
 
 
-def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None) -> np.ndarray:
+def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None, *,
+               frame: tuple[np.ndarray, np.ndarray] | None = None, terms: TriangleTerms | None = None) -> np.ndarray:
     """(20,) int64 quantised descriptor of ``asset`` (see the module docstring).
 
-    ``normalized``: ``asset.normalized()`` when the caller has it already
-    (the same floats as normalizing here, without computing them twice).
+    ``normalized``: ``asset.normalized()`` when the caller has it already, or
+    ``frame``: its (joints (J, 3), vertices (V, 3)) alone; ``terms``:
+    ``triangle_terms`` of those vertices and ``asset.faces`` (the same floats
+    as computing them here, without computing them twice).
     """
     sk = asset.skeleton
     n_map = asset.normalization
@@ -69,14 +72,16 @@ def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None) -> np.
     n = sk.n_joints
     n_children = np.bincount(parents[1:], minlength=n)
     topo = [n, int((n_children == 0).sum()), int((n_children >= 2).sum()), _depth(parents)]
-    if normalized is None:
+    if frame is not None:
+        j, v = (np.asarray(x, np.float64) for x in frame)
+    elif normalized is None:
         # The normalized frame, without building a normalized copy of the whole record.
         j, v = n_map.apply(sk.joints), n_map.apply(asset.vertices)
     else:
         j, v = np.asarray(normalized.skeleton.joints, np.float64), np.asarray(normalized.vertices, np.float64)
     mean_j, std_j = j.mean(axis=0), j.std(axis=0)
     f = asset.faces.astype(np.int64)
-    mean_s, std_s = _surface_moments(v, f)
+    mean_s, std_s = _surface_moments(v, f, terms)
     extent = np.ptp(v, axis=0) if len(v) else np.ptp(j, axis=0)
     bone = float(np.linalg.norm(j[1:] - j[parents[1:]], axis=1).sum()) if n > 1 else 0.0
     length_q = int(np.floor(np.log(bone) / _LOG_STEP + 0.5)) if bone > 0 else -(10**6)
@@ -103,9 +108,10 @@ def _depth(parents: np.ndarray) -> int:
         up = nxt
 
 
-def fingerprint(asset: RiggedAsset, normalized: RiggedAsset | None = None) -> str:
-    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset`` (``normalized``: see ``descriptor``)."""
-    d = descriptor(asset, normalized)
+def fingerprint(asset: RiggedAsset, normalized: RiggedAsset | None = None, *,
+                frame: tuple[np.ndarray, np.ndarray] | None = None, terms: TriangleTerms | None = None) -> str:
+    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset`` (the options: see ``descriptor``)."""
+    d = descriptor(asset, normalized, frame=frame, terms=terms)
     digest = hashlib.sha256(d.astype("<i8").tobytes()).hexdigest()[:16]
     return f"{_VERSION}-J{int(d[0])}-{digest}"
 

@@ -54,13 +54,14 @@ def chain_ids(parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(parents)
     n_children = np.bincount(parents[parents >= 0], minlength=n)
     leaves = np.flatnonzero(n_children == 0)
-    chain = np.full(n, -1, np.int64)
+    chain = [-1] * n
+    kids, par = n_children.tolist(), parents.tolist()  # lists: cheaper to walk than arrays
     for i, leaf in enumerate(leaves.tolist()):
         k = leaf
-        while k >= 0 and n_children[k] <= 1:
+        while k >= 0 and kids[k] <= 1:
             chain[k] = i
-            k = int(parents[k])
-    return leaves, chain
+            k = par[k]
+    return leaves, np.array(chain, np.int64)
 
 
 def leaf_components(

@@ -32,10 +32,13 @@ __all__ = ["control_joints", "drop_joints", "renormalize_weights", "unused_subtr
 
 def _subtree_weight(parents: np.ndarray, joint_weight: np.ndarray) -> np.ndarray:
     """(J,) total weight of each joint's subtree; parents topological (parents[k] < k)."""
-    total = np.asarray(joint_weight, np.float64).copy()
-    for k in range(len(parents) - 1, 0, -1):
-        total[parents[k]] += total[k]
-    return total
+    # Python floats and ints: the same additions in the same order, without
+    # numpy's per-element indexing cost.
+    total = np.asarray(joint_weight, np.float64).tolist()
+    par = np.asarray(parents).tolist()
+    for k in range(len(par) - 1, 0, -1):
+        total[par[k]] += total[k]
+    return np.array(total, np.float64)
 
 
 def control_joints(parents: np.ndarray, joint_weight: np.ndarray) -> np.ndarray:
@@ -50,12 +53,13 @@ def control_joints(parents: np.ndarray, joint_weight: np.ndarray) -> np.ndarray:
     drop = np.zeros(n, bool)
     if n < 2 or not (np.asarray(joint_weight) > 0).any():
         return drop
-    sub = _subtree_weight(parents, joint_weight)
-    n_children = np.bincount(parents[1:], minlength=n)
+    sub = _subtree_weight(parents, joint_weight).tolist()
+    n_children = np.bincount(parents[1:], minlength=n).tolist()
+    par, out = parents.tolist(), [False] * n
     for k in range(1, n):
-        p = parents[k]
-        drop[k] = drop[p] or (sub[k] <= 0 and n_children[p] >= 2)
-    return drop
+        p = par[k]
+        out[k] = out[p] or (sub[k] <= 0 and n_children[p] >= 2)
+    return np.array(out, bool)
 
 
 def unused_subtrees(parents: np.ndarray, joint_weight: np.ndarray) -> np.ndarray:

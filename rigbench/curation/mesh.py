@@ -6,12 +6,15 @@ Pure numpy (+ scipy's sparse graph and KD-tree). Inputs are ``vertices
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 __all__ = [
+    "TriangleTerms",
     "component_bboxes",
     "cross_rows",
     "face_areas",
@@ -19,6 +22,8 @@ __all__ = [
     "mesh_components",
     "point_triangle_distance",
     "points_surface_distance",
+    "row_norms",
+    "triangle_terms",
     "vertex_areas",
     "weld_vertices",
 ]
@@ -104,6 +109,27 @@ def _edge_components(n: int, u: np.ndarray, v: np.ndarray, max_rounds: int = 64)
     return connected_components(graph, directed=False)[1]
 
 
+class TriangleTerms(NamedTuple):
+    """Per-face corners (F, 3) ``a``, ``b``, ``c``, edges ``ab = b - a``, ``ac = c - a``, and
+    ``cross = ab x ac`` (twice the area-weighted normal), all float64."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    ab: np.ndarray
+    ac: np.ndarray
+    cross: np.ndarray
+
+
+def triangle_terms(vertices: np.ndarray, faces: np.ndarray) -> TriangleTerms:
+    """The per-face terms that surface sampling and the near-duplicate fingerprint both read, computed once."""
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))  # take: ~4x faster than v[idx]
+    ab, ac = b - a, c - a
+    return TriangleTerms(a, b, c, ab, ac, cross_rows(ab, ac))
+
+
 def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(lo (n, 3), hi (n, 3)) bounding boxes of the components (vertices with comp -1 ignored)."""
     v = np.asarray(vertices, np.float64).reshape(-1, 3)
@@ -122,7 +148,18 @@ def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np
 
 def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) float64 triangle areas."""
-    return 0.5 * np.linalg.norm(_cross(vertices, faces), axis=1)
+    return 0.5 * row_norms(_cross(vertices, faces))
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norms of the rows of ``x`` (N, 3) float64, bit-identical to ``np.linalg.norm(x, axis=1)``.
+
+    That is ``sqrt((x0*x0 + x1*x1) + x2*x2)`` per row (a reduction over
+    three elements adds them in order); spelled out on the columns it runs
+    ~4x faster than the axis reduction's length-3 inner loops.
+    """
+    x = np.asarray(x, np.float64).reshape(-1, 3)
+    return np.sqrt(x[:, 0] * x[:, 0] + x[:, 1] * x[:, 1] + x[:, 2] * x[:, 2])
 
 
 def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ from ..schema import STATUSES
 from .cache import ResultCache
 from .dataset import dataset_lock
 from .discover import Discovery, Input, discover
-from .shards import write_index, write_manifest, write_shards
+from .shards import ShardStream, write_index, write_manifest, write_shards
 from .work import FileResult, FileTask, WorkConfig
 
 __all__ = ["CurateConfig", "CurateSummary", "curate"]
@@ -195,14 +195,25 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     n_cached, total = len(results), len(kept)
     if progress:
         progress(n_cached, total, "")
-    if tasks:
-        for result in executor.map(tasks, config.work, cache=cache):
-            if result.status != "failed" and not cache.has(result.content_id):
-                cache.put(result)  # failures are not cached: the next run retries them
-            result.row = None
-            results[result.content_id] = result
-            if progress:
-                progress(len(results), total, result.path)
+    # Rows are written while the workers run (see _Shards), so hand out the
+    # files in row order: then each result completes the written prefix.
+    tasks.sort(key=lambda t: t.content_id)
+    stream = _Shards(out, cache, config, mapping, kept)
+    try:
+        for r in list(results.values()):
+            stream.add(r)
+        if tasks:
+            for result in executor.map(tasks, config.work, cache=cache):
+                if result.status != "failed" and not cache.has(result.content_id):
+                    cache.put(result)  # failures are not cached: the next run retries them
+                result.row = None
+                results[result.content_id] = result
+                stream.add(result)
+                if progress:
+                    progress(len(results), total, result.path)
+        files = stream.finish()
+    finally:
+        stream.abort()
     accepted = sorted((r for r in results.values() if r.status == "accepted"), key=lambda r: r.asset_id)
     groups = _group_ids(accepted)
     records += _verdict_records(results, groups, mapping, kept)
@@ -210,7 +221,8 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     for rec in records:  # duplicates share the group of the copy that was kept
         if rec["status"] == "duplicate":
             rec["group_id"] = by_path.get(rec["duplicate_of"])
-    files = write_shards(out, (_shard_row(cache, r, groups[r.asset_id]) for r in accepted), config.shard_bytes)
+    if files is None:  # not streamed: write them now
+        files = write_shards(out, (_shard_row(cache, r, groups[r.asset_id]) for r in accepted), config.shard_bytes)
     manifest = write_manifest(out, records)
     counts = {"inputs": len(records), **{s: sum(rec["status"] == s for rec in records) for s in STATUSES},
               "shards": len(files)}
@@ -227,15 +239,74 @@ def _verdict_records(results: dict[str, FileResult], groups: dict[str, str], map
     """Manifest records of the processed inputs; applies the category mapping to ``results`` in place."""
     records = []
     for r in results.values():
-        given = None if mapping is None else mapping.get(r.asset_id or r.content_id) or mapping.get(r.path)
-        if given is not None:
-            r.category, r.category_confidence, r.category_source = given, 1.0, "mapping"
+        _apply_mapping(r, mapping)
         detail, note = r.detail, kept[r.content_id].note
         if note:
             detail = note if detail is None else f"{detail} ({note})"
         gid = groups.get(r.asset_id) if r.status == "accepted" else None
         records.append(_manifest_record(r, group_id=gid, detail=detail))
     return records
+
+
+def _apply_mapping(r: FileResult, mapping: dict[str, str] | None) -> None:
+    """Give ``r`` the category the mapping file names for it, if any (in place)."""
+    given = None if mapping is None else mapping.get(r.asset_id or r.content_id) or mapping.get(r.path)
+    if given is not None:
+        r.category, r.category_confidence, r.category_source = given, 1.0, "mapping"
+
+
+class _Shards:
+    """Writes the shards while the workers run, in row (asset id) order.
+
+    The order is known up front: rows are sorted by asset id, which for the
+    built-in loaders is the content id every kept input was hashed to. So
+    once the results of every input up to some content id are in, the
+    accepted ones among them are final rows, handed to a ``ShardStream``;
+    the rest of the run no longer waits on the Parquet encoding. Same rows,
+    same order, same ``write_shards`` call: the same bytes as writing them
+    at the end. As soon as an accepted result's asset id is not its content
+    id (a custom loader may name assets otherwise) the stream is dropped:
+    ``finish`` returns None and the run writes the shards at the end.
+    """
+
+    def __init__(self, out: Path, cache: ResultCache, config: CurateConfig, mapping: dict[str, str] | None,
+                 kept: dict[str, Input]) -> None:
+        self._cache, self._mapping = cache, mapping
+        self._order = sorted(kept)
+        self._next = 0
+        self._done: dict[str, FileResult] = {}
+        self._stream = ShardStream(out, config.shard_bytes) if kept else None
+
+    def add(self, r: FileResult) -> None:
+        """Record one input's result; queue every row the written prefix now reaches."""
+        if self._stream is None:
+            return
+        self._done[r.content_id] = r
+        while self._next < len(self._order) and self._order[self._next] in self._done:
+            x = self._done.pop(self._order[self._next])
+            self._next += 1
+            if x.status != "accepted":
+                continue
+            if x.asset_id != x.content_id:  # the row order is not the content order: write at the end
+                self.abort()
+                return
+            from .dedup import group_id
+
+            _apply_mapping(x, self._mapping)
+            self._stream.put(_shard_row(self._cache, x, group_id(x.fingerprint)))
+
+    def finish(self) -> list[dict[str, Any]] | None:
+        """The shards' index entries, or None when the rows were not (all) streamed."""
+        if self._stream is None or self._next < len(self._order):
+            self.abort()
+            return None
+        stream, self._stream = self._stream, None
+        return stream.finish()
+
+    def abort(self) -> None:
+        if self._stream is not None:
+            self._stream.abort()
+            self._stream = None
 
 
 def _shard_row(cache: ResultCache, r: FileResult, group_id: str) -> tuple[int, Callable[[], pa.Table], dict]:

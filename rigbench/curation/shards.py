@@ -16,6 +16,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import queue
+import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,6 +31,7 @@ from ..schema import MANIFEST_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA
 
 __all__ = [
     "ROW_GROUP_ROWS",
+    "ShardStream",
     "atomic_path",
     "file_entry",
     "np_array",
@@ -146,7 +149,8 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
                  prefix: str = "data", schema: pa.Schema = SHARD_SCHEMA) -> list[dict[str, Any]]:
     """Write rows (already in order) to ``OUT/shards/{prefix}-{i:05d}.parquet``.
 
-    rows: (estimated bytes, loader of a one-row table[, overrides]) tuples;
+    rows: (estimated bytes, loader of a one-row table or of a cached row dict
+    (``cache.ResultCache.row``)[, overrides]) tuples;
     ``overrides`` maps column names to this row's values, applied per row
     group (one array per column, not per row). A shard is closed before the
     row that would take it past ``target_bytes`` (a shard always holds at
@@ -161,8 +165,14 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
     def flush() -> None:
         if not state["buf"]:
             return
-        table = pa.concat_tables(state["buf"])
         over = state["over"]
+        if isinstance(state["buf"][0], dict):  # cached rows (cache.ResultCache.row): one array per column
+            from .cache import rows_table
+
+            table = rows_table([{**row, **(o or {})} for row, o in zip(state["buf"], over)])
+            over = []
+        else:
+            table = pa.concat_tables(state["buf"])
         if any(over):
             for name in over[0]:
                 i = schema.get_field_index(name)
@@ -205,6 +215,70 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
         if old.name not in keep:
             old.unlink()
     return entries
+
+
+class _Aborted(Exception):
+    """Raised inside a ``ShardStream``'s writer to stop it and discard its unfinished shard."""
+
+
+_END, _ABORT = object(), object()
+
+
+class ShardStream:
+    """``write_shards`` in a background thread, fed one row at a time.
+
+    A curation run knows the shard order (asset ids) before its workers
+    finish, so it can hand rows over as soon as every earlier row is
+    decided: the Parquet encoding (the costliest step of the parent) then
+    runs while the workers load and sample instead of after them. The
+    bytes are those of ``write_shards`` over the same rows (it is the same
+    call). ``put`` rows in order; ``finish`` returns the index entries;
+    ``abort`` stops the writer and removes its unfinished shard (shards it
+    already renamed into place stay until the next write replaces them).
+    """
+
+    def __init__(self, out: Path, target_bytes: int, prefix: str = "data", schema: pa.Schema = SHARD_SCHEMA) -> None:
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._entries: list[dict[str, Any]] | None = None
+        self._error: BaseException | None = None
+        self._stop = False
+
+        def rows() -> Iterator[tuple]:
+            while True:
+                item = self._queue.get()
+                if item is _END:
+                    return
+                if item is _ABORT or self._stop:  # (rows still queued are not encoded first)
+                    raise _Aborted
+                yield item
+
+        def run() -> None:
+            try:
+                self._entries = write_shards(out, rows(), target_bytes, prefix, schema)
+            except BaseException as err:  # handed to the caller by finish()
+                self._error = err
+
+        self._thread = threading.Thread(target=run, name="rigbench-shards", daemon=True)
+        self._thread.start()
+
+    def put(self, row: tuple) -> None:
+        """Queue one ``write_shards`` row tuple (rows must come in shard order)."""
+        self._queue.put(row)
+
+    def finish(self) -> list[dict[str, Any]]:
+        """Wait for the writer; the index entries of the shards written (re-raises its error)."""
+        self._queue.put(_END)
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._entries or []
+
+    def abort(self) -> None:
+        """Stop the writer without finishing the current shard (idempotent)."""
+        if self._thread.is_alive():
+            self._stop = True
+            self._queue.put(_ABORT)
+            self._thread.join()
 
 
 def write_manifest(out: Path, records: list[dict[str, Any]]) -> dict[str, Any]:

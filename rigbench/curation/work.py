@@ -25,7 +25,7 @@ __all__ = ["FileResult", "FileTask", "WorkConfig", "failure", "process_file", "w
 
 # Bump when what a cached verdict means changes (new columns, new rules):
 # old caches are then recomputed instead of reused.
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: raw-buffer entries (cache.py) instead of Arrow IPC files
 
 
 @dataclass(frozen=True)
@@ -165,6 +165,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
     from .categories import infer_category
     from .dedup import fingerprint
     from .filters import filter_asset
+    from .mesh import triangle_terms
     from .sampling import sample_surface, seed_for
 
     verdict = filter_asset(asset, config.filter_config())
@@ -181,14 +182,18 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
         more = f" (+{len(rejects) - 1} more: {', '.join(f.code for f in rejects[1:])})" if len(rejects) > 1 else ""
         result.detail = rejects[0].detail + more
         return result
-    norm = asset.normalized()
+    # The normalized frame (the floats of ``asset.normalized()``, without building a record),
+    # and the per-face terms that sampling and the fingerprint share.
+    joints, vertices = (asset.normalization.apply(x) for x in (sk.joints, asset.vertices))
+    terms = triangle_terms(vertices, asset.faces) if len(asset.faces) and np.isfinite(vertices).all() else None
     try:
         # Seeded by the asset id, so a rerun or a resumed run samples the same points.
-        points, normals = sample_surface(norm.vertices, norm.faces, n=config.points, seed=seed_for(asset.asset_id))
+        points, normals = sample_surface(vertices, asset.faces, n=config.points, seed=seed_for(asset.asset_id),
+                                         terms=terms)
     except RigbenchError as err:
         result.status, result.reason, result.detail = "rejected", err.code, str(err)
         return result
-    result.fingerprint = str(fingerprint(asset, norm))
+    result.fingerprint = str(fingerprint(asset, frame=(joints, vertices), terms=terms))
     skin = asset.skin
     warnings = list(asset.warnings) + ([task.note] if task.note else [])
     result.row = {
@@ -198,12 +203,12 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
         "category_confidence": float(confidence),
         "category_source": "inferred",
         "n_joints": sk.n_joints,
-        "joints": _xyz(norm.skeleton.joints),
+        "joints": _xyz(joints),
         "parents": np.asarray(sk.parents, np.int32),
         "names": list(sk.names),
         "labels": None if sk.labels is None else list(sk.labels),
         "groups": None,
-        "vertices": _xyz(norm.vertices),
+        "vertices": _xyz(vertices),
         "faces": np.ascontiguousarray(np.asarray(asset.faces, np.int32).reshape(-1, 3)),
         "skin_vertex": None if skin is None else np.asarray(skin.vertex, np.int32),
         "skin_joint": None if skin is None else np.asarray(skin.joint, np.int32),

@@ -136,7 +136,8 @@ def normalize_name(name: str) -> NormalizedName:
     """Take a raw bone name apart; see ``NormalizedName``. Never raises."""
     text = unicodedata.normalize("NFKC", str(name)).strip()
     # Latin accents off (French "tête"), so that words split on letters only.
-    text = "".join(_unaccent(c) if "\u00c0" <= c <= "\u024f" else c for c in text)
+    if not text.isascii():  # (ASCII names, nearly all, have no accents to take off)
+        text = "".join(_unaccent(c) if "\u00c0" <= c <= "\u024f" else c for c in text)
     # Paths (USD "Hips/Torso"), Blender "Armature|Bone", namespaces "ns:bone".
     text = re.split(r"[/|:\\]", text.replace("mixamorig:", "mixamorig_"))[-1] or text
     side = None

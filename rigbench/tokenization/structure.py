@@ -15,51 +15,92 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["body_plan", "lateral_axes", "structural_classes", "symmetry_axis"]
+__all__ = ["body_plan", "lateral_axes", "norms", "structural_classes", "symmetry_axis"]
 
 _PAW = 0.4         # an animal's leg chain ends this low (rigs often stop at the knee or hock)
 
 
 class _Tree:
-    """Children lists and subtree extents of a topologically ordered tree."""
+    """Children lists and subtree extents of a topologically ordered tree.
+
+    Built with Python lists, not numpy scalars: the rules visit joints one
+    at a time, and indexing a list is ~10x cheaper than indexing an array.
+    """
 
     def __init__(self, joints: np.ndarray, parents: np.ndarray) -> None:
         self.p = joints
         self.parents = parents
         n = len(parents)
+        par = np.asarray(parents).tolist()
+        self.par: list[int] = par  # parents as a list
         self.children: list[list[int]] = [[] for _ in range(n)]
         for k in range(1, n):
-            self.children[parents[k]].append(k)
-        self.min_y = joints[:, 1].copy()
-        self.max_y = joints[:, 1].copy()
-        self.size = np.ones(n, np.int64)
+            self.children[par[k]].append(k)
+        lo = joints[:, 1].tolist()
+        hi = list(lo)
+        size = [1] * n
         for k in range(n - 1, 0, -1):  # parents[k] < k: children are folded in first
-            q = parents[k]
-            self.min_y[q] = min(self.min_y[q], self.min_y[k])
-            self.max_y[q] = max(self.max_y[q], self.max_y[k])
-            self.size[q] += self.size[k]
+            q = par[k]
+            # The comparisons of min()/max() (first argument kept on ties and NaN).
+            if lo[k] < lo[q]:
+                lo[q] = lo[k]
+            if hi[k] > hi[q]:
+                hi[q] = hi[k]
+            size[q] += size[k]
+        self.min_y = np.array(lo, np.float64)
+        self.max_y = np.array(hi, np.float64)
+        self.size = np.array(size, np.int64)
+        self._subtrees: dict[int, list[int]] = {}
 
     def subtree(self, k: int) -> list[int]:
-        out, stack = [], [k]
-        while stack:
-            j = stack.pop()
-            out.append(j)
-            stack.extend(self.children[j])
+        """Joints of ``k``'s subtree, ``k`` first (depth-first). Cached: callers must not mutate it."""
+        out = self._subtrees.get(k)
+        if out is None:
+            out, stack = [], [k]
+            while stack:
+                j = stack.pop()
+                out.append(j)
+                stack.extend(self.children[j])
+            self._subtrees[k] = out
         return out
 
+    def farthest(self, ids: list[int], origin: np.ndarray) -> int:
+        """``max(ids, key=lambda j: (|p[j] - origin|, -j))``: the farthest joint, the lowest index on ties."""
+        d = norms(self.p[ids] - origin).tolist()
+        return max(zip(d, ids), key=lambda t: (t[0], -t[1]))[1]
+
     def chain_to(self, top: int, leaf: int) -> list[int]:
-        path = [leaf]
+        path, par = [leaf], self.par
         while path[-1] != top:
-            path.append(int(self.parents[path[-1]]))
+            path.append(par[path[-1]])
         return path[::-1]
+
+
+def norms(x: np.ndarray) -> np.ndarray:
+    """(N,) Euclidean norms of the rows of ``x`` (N, 3), bit for bit ``np.linalg.norm`` of each row.
+
+    ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` (a BLAS dot, which
+    may fuse multiply-adds); a stacked ``matmul`` of row by column runs the
+    same dot per row, so the floats (and every tie the rules break on them)
+    are the same as the one-at-a-time calls, at a fraction of the cost.
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
+    return np.sqrt(np.matmul(x[:, None, :], x[:, :, None]).reshape(-1))
 
 
 def _asymmetry(joints: np.ndarray, axis: int) -> float:
     """Mean distance from each joint, mirrored across ``axis`` about the median, to the nearest joint."""
-    from scipy.spatial import cKDTree
-
     mirrored = joints.copy()
     mirrored[:, axis] = 2 * np.median(joints[:, axis]) - mirrored[:, axis]
+    if 0 < len(joints) <= 200 and np.isfinite(joints).all():
+        # Brute-force nearest joints: for a skeleton cheaper than building a KD-tree,
+        # and the same floats (squared differences summed in axis order, then sqrt).
+        d2 = (mirrored[:, None, 0] - joints[None, :, 0]) ** 2
+        d2 += (mirrored[:, None, 1] - joints[None, :, 1]) ** 2
+        d2 += (mirrored[:, None, 2] - joints[None, :, 2]) ** 2
+        return float(np.sqrt(d2.min(axis=1)).mean())
+    from scipy.spatial import cKDTree
+
     return float(cKDTree(joints).query(mirrored)[0].mean())
 
 
@@ -121,27 +162,30 @@ def _ground_legs(tree: _Tree) -> list[tuple[int, int]]:
     y = tree.p[:, 1]
     y0, height = y.min(), max(y.max() - y.min(), 1e-9)
     extent = max(float(np.ptp(tree.p, axis=0).max()), 1e-9)
-    ground = [k for k in range(n) if not tree.children[k] and y[k] < y0 + _PAW * height]
+    yl, par = y.tolist(), tree.par
+    low = y0 + _PAW * height
+    ground = [k for k in range(n) if not tree.children[k] and yl[k] < low]
     ground_set = set(ground)
-    count = np.zeros(n, np.int64)
+    count = [0] * n
     for g in ground:
         k = g
         while k >= 0:
             count[k] += 1
-            k = int(tree.parents[k])
+            k = par[k]
     legs: dict[int, int] = {}
     for g in ground:
         k = g
-        q = int(tree.parents[k])
+        q = par[k]
         if q > 0 and all(c in ground_set for c in tree.children[q]):
             k = q  # several toes on one foot: the foot is the leg's end
-        while tree.parents[k] > 0 and count[tree.parents[k]] == count[k]:
-            k = int(tree.parents[k])
+        while par[k] > 0 and count[par[k]] == count[k]:
+            k = par[k]
         chain = tree.chain_to(k, g)
-        length = float(np.linalg.norm(np.diff(tree.p[chain], axis=0), axis=1).sum()) if len(chain) > 1 else 0.0
-        # A leg is long next to the body: a fish's fin rays pointing down are not legs.
-        if k != 0 and y[k] - y[g] > 0.25 * height and len(chain) >= 2 and length > 0.1 * extent:
-            if k not in legs or y[g] < y[legs[k]]:
+        # A leg is long next to the body: a fish's fin rays pointing down are not legs
+        # (the length, the costly test, last).
+        if k != 0 and yl[k] - yl[g] > 0.25 * height and len(chain) >= 2 \
+                and float(np.linalg.norm(np.diff(tree.p[chain], axis=0), axis=1).sum()) > 0.1 * extent:
+            if k not in legs or yl[g] < yl[legs[k]]:
                 legs[k] = g
     return sorted(legs.items())
 
@@ -200,20 +244,25 @@ def _longest_path(tree: _Tree, allowed: np.ndarray, weight: np.ndarray | None = 
     """
     weight = np.ones(3) if weight is None else np.asarray(weight, float)
     n = len(tree.parents)
-    adj: list[list[int]] = [[] for _ in range(n)]
+    par = np.asarray(tree.parents).tolist()
+    # Weighted bone lengths, once per bone (the floats of a per-edge np.linalg.norm,
+    # so the path sums and the ties between them are unchanged).
+    length = [0.0, *norms((tree.p[1:] - tree.p[par[1:]]) * weight).tolist()] if n > 1 else [0.0]
+    adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
+    ok = np.asarray(allowed, bool).tolist()
     for k in range(1, n):
-        q = int(tree.parents[k])
-        if allowed[k] and allowed[q]:
-            adj[k].append(q)
-            adj[q].append(k)
+        q = par[k]
+        if ok[k] and ok[q]:
+            adj[k].append((q, length[k]))
+            adj[q].append((k, length[k]))
 
     def far(src: int) -> tuple[int, dict[int, int]]:
         dist, prev, stack = {src: 0.0}, {src: -1}, [src]
         while stack:
             u = stack.pop()
-            for v in adj[u]:
+            for v, w in adj[u]:
                 if v not in dist:
-                    dist[v] = dist[u] + float(np.linalg.norm((tree.p[u] - tree.p[v]) * weight))
+                    dist[v] = dist[u] + w
                     prev[v] = u
                     stack.append(v)
         end = max(dist, key=lambda k: (dist[k], -k))

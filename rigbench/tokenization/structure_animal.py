@@ -30,7 +30,7 @@ def _direction(tree: _Tree, top: int) -> np.ndarray:
     """Unit direction of the chain that starts at ``top`` (from its parent to its farthest joint)."""
     sub = tree.subtree(top)
     start = tree.p[tree.parents[top]]
-    far = max(sub, key=lambda j: (float(np.linalg.norm(tree.p[j] - start)), -j))
+    far = tree.farthest(sub, start)
     d = tree.p[far] - start
     n = float(np.linalg.norm(d))
     return d / n if n > 0 else np.array([0.0, 1.0, 0.0])
@@ -41,7 +41,7 @@ def _own_direction(tree: _Tree, top: int) -> np.ndarray | None:
     sub = tree.subtree(top)
     if len(sub) < 2:
         return None
-    far = max(sub, key=lambda j: (float(np.linalg.norm(tree.p[j] - tree.p[top])), -j))
+    far = tree.farthest(sub, tree.p[top])
     d = tree.p[far] - tree.p[top]
     return d / max(float(np.linalg.norm(d)), 1e-12)
 

@@ -30,10 +30,11 @@ _ARM_REACH = 0.18  # an arm reaches this far sideways (fraction of height) from 
 def _arm(tree: _Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, str]:
     """Shoulder/upper/lower arm, hand and fingers of the arm subtree at ``top``."""
     reach = {}
+    side = np.abs(lat).tolist()  # Python floats: max() below keeps its NaN behaviour
 
     def out_reach(c: int) -> float:
         if c not in reach:
-            reach[c] = max(abs(lat[j]) for j in tree.subtree(c))
+            reach[c] = max(side[j] for j in tree.subtree(c))
         return reach[c]
 
     margin = 0.02 * max(float(np.ptp(tree.p[:, 1])), 1e-9)  # fingers reach out this much beyond the hand
@@ -69,7 +70,7 @@ def _arm(tree: _Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, s
     if len(fingers) >= 2:
         dirs = {}
         for c in fingers:
-            tip = max(tree.subtree(c), key=lambda j: (float(np.linalg.norm(tree.p[j] - tree.p[hand])), -j))
+            tip = tree.farthest(tree.subtree(c), tree.p[hand])
             d = tree.p[tip] - tree.p[c if tip != c else hand]  # the finger's own direction
             dirs[c] = d / max(float(np.linalg.norm(d)), 1e-12)
         axis = tree.p[hand] - tree.p[tree.parents[hand]]
@@ -101,10 +102,14 @@ def humanoid_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str 
     labels: list[str | None] = [None] * n
     # Pelvis: the shallowest joint with two opposite-side children that reach the ground.
     pelvis, legs = 0, ()
+    # Python floats and ints for the per-joint tests (same values, cheaper indexing).
+    yl, min_y, size, latl = y.tolist(), tree.min_y.tolist(), tree.size.tolist(), lat.tolist()
+    low, tall = y0 + _GROUND * height, 0.25 * height
     for k in range(n):
-        kids = [c for c in tree.children[k]
-                if tree.min_y[c] < y0 + _GROUND * height and y[c] - tree.min_y[c] > 0.25 * height and tree.size[c] >= 2]
-        pairs = [(a, b) for a in kids for b in kids if lat[a] > 0 > lat[b]]
+        kids = [c for c in tree.children[k] if min_y[c] < low and yl[c] - min_y[c] > tall and size[c] >= 2]
+        if len(kids) < 2:
+            continue  # no pair of opposite-side legs
+        pairs = [(a, b) for a in kids for b in kids if latl[a] > 0 > latl[b]]
         if pairs:
             pelvis, legs = k, min(pairs, key=lambda ab: (tree.min_y[ab[0]] + tree.min_y[ab[1]], ab))
             break
@@ -133,10 +138,15 @@ def humanoid_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str 
                 and y[c] - y[cur] > 0.8 * np.linalg.norm(tree.p[c] - tree.p[cur])]
         path.append(min(tops) if tops else best)
     on_path = set(path)
-    reach = {k: max(abs(lat[j]) for j in tree.subtree(k)) for k in range(n)
-             if tree.parents[k] in on_path and k not in on_path and k not in legs and labels[k] is None}
-    arms = [(a, b) for a in reach for b in reach
-            if lat[a] > 0 > lat[b] or (lat[a] >= 0 > lat[b] and tree.parents[a] != tree.parents[b])]
+    side = np.abs(lat).tolist()
+    par = tree.par
+    reach = {k: max(side[j] for j in tree.subtree(k)) for k in range(n)
+             if par[k] in on_path and k not in on_path and k not in legs and labels[k] is None}
+    # Only branches that may reach far enough can pair up (a pair's reach is its
+    # smaller one; ``not <=`` keeps NaN reaches, which min() may pass through).
+    far_out = [k for k in reach if not reach[k] <= _ARM_REACH * height]
+    arms = [(a, b) for a in far_out for b in far_out
+            if latl[a] > 0 > latl[b] or (latl[a] >= 0 > latl[b] and par[a] != par[b])]
     arms = [ab for ab in arms if min(reach[ab[0]], reach[ab[1]]) > _ARM_REACH * height]
     chest_i = 0
     if arms:
@@ -165,7 +175,7 @@ def humanoid_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str 
 def _chain_length(tree: _Tree, top: int) -> float:
     """Bone length from ``top``'s parent along the chain to the farthest joint of its subtree."""
     start = tree.p[tree.parents[top]]
-    far = max(tree.subtree(top), key=lambda j: (float(np.linalg.norm(tree.p[j] - start)), -j))
+    far = tree.farthest(tree.subtree(top), start)
     line = tree.p[tree.chain_to(int(tree.parents[top]), far)]
     return float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
 
@@ -173,15 +183,19 @@ def _chain_length(tree: _Tree, top: int) -> float:
 def _auxiliary_humanoid(tree: _Tree, labels: list[str | None], lat: np.ndarray, fwd: np.ndarray, height: float) -> None:
     """Label the chains left over once the main body is known, by where they hang and which way."""
     y = tree.p[:, 1]
-    tops = [k for k in range(1, len(labels)) if labels[k] is None and labels[tree.parents[k]] is not None]
+    par = tree.par
+    tops = [k for k in range(1, len(labels)) if labels[k] is None and labels[par[k]] is not None]
     for k in tops:
-        a = int(tree.parents[k])
+        a = par[k]
         base = labels[a]
         sub = tree.subtree(k)
         drop = y[a] - tree.min_y[k]
-        behind = float(np.mean(fwd[sub]) - fwd[a])
-        length = _chain_length(tree, k)
         side = abs(lat[k])
+
+        # The chain's length and how far behind its joints sit: only the rules that read them pay for them.
+        def behind(sub: list[int] = sub, a: int = a) -> float:
+            return float(np.mean(fwd[sub]) - fwd[a])
+
         if base in ("head", "face"):
             rise = y[k] - y[a]
             if len(sub) == 1 and np.linalg.norm(tree.p[k] - tree.p[a]) < 0.08 * height:
@@ -189,17 +203,18 @@ def _auxiliary_humanoid(tree: _Tree, labels: list[str | None], lat: np.ndarray, 
             elif rise > 0.04 * height:
                 cls = "hair"  # strands start above the head joint, on the scalp
             else:
-                cls = "accessory" if length < 0.12 * height else "ribbon"
+                cls = "accessory" if _chain_length(tree, k) < 0.12 * height else "ribbon"
         elif base == "neck":
-            cls = "hair" if drop < 0.2 * height else ("cape" if behind < 0 else "ribbon")
+            cls = "hair" if drop < 0.2 * height else ("cape" if behind() < 0 else "ribbon")
         elif base in ("pelvis", "root"):
-            far = max(sub, key=lambda j: (float(np.linalg.norm(tree.p[j] - tree.p[k])), -j))
+            length, behind_ = _chain_length(tree, k), behind()
+            far = tree.farthest(sub, tree.p[k])
             span = max(float(np.linalg.norm(tree.p[far] - tree.p[k])), 1e-12)
             own_up, own_fwd = (y[far] - y[k]) / span, (fwd[far] - fwd[k]) / span
             if far == k:
                 own_up, own_fwd = -1.0, 0.0
             start_back = float(fwd[k] - fwd[a])
-            if length > 0.4 * height and behind < -0.15 * height and side < 0.05 * height:
+            if length > 0.4 * height and behind_ < -0.15 * height and side < 0.05 * height:
                 cls = "tail"  # one long chain reaching far back
             elif side < 0.05 * height and start_back < -0.04 * height and own_fwd < -0.4 \
                     and length > 0.15 * height:
@@ -213,9 +228,9 @@ def _auxiliary_humanoid(tree: _Tree, labels: list[str | None], lat: np.ndarray, 
                 cls = "accessory"
         elif base == "spine":
             if drop > 0.15 * height:
-                cls = "cape" if behind < 0 else "ribbon"
+                cls = "cape" if behind() < 0 else "ribbon"
             else:
-                cls = "backpack" if behind < -0.05 * height else "accessory"
+                cls = "backpack" if behind() < -0.05 * height else "accessory"
         elif base in ("shoulder", "upper_arm", "lower_arm"):
             cls = "sleeve"
         else:

@@ -98,3 +98,17 @@ def test_depth_matches_a_parent_walk():
 def test_fingerprint_with_the_normalized_asset_is_the_same():
     asset = figure()
     assert fingerprint(asset, asset.normalized()) == fingerprint(asset)
+
+
+def test_fingerprint_from_the_frame_and_shared_terms_is_the_same():
+    from rigbench.curation.dedup import _surface_moments
+    from rigbench.curation.mesh import triangle_terms
+
+    asset = figure()
+    norm = asset.normalized()
+    frame = (norm.skeleton.joints, norm.vertices)
+    terms = triangle_terms(norm.vertices, asset.faces)
+    assert fingerprint(asset, frame=frame, terms=terms) == fingerprint(asset)
+    f = asset.faces.astype(np.int64)
+    for got, want in zip(_surface_moments(norm.vertices, f, terms), _surface_moments(norm.vertices, f)):
+        assert got.tobytes() == want.tobytes()

@@ -99,3 +99,12 @@ def test_cross_rows_is_np_cross_bit_for_bit():
     rng = np.random.default_rng(1)
     x, y = rng.normal(size=(500, 3)) * 1e3, rng.normal(size=(500, 3))
     assert cross_rows(x, y).tobytes() == np.cross(x, y).tobytes()
+
+
+def test_row_norms_are_the_floats_of_np_linalg_norm_along_rows():
+    from rigbench.curation.mesh import row_norms
+
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(50000, 3)) * 10.0 ** rng.uniform(-6, 6, size=(50000, 1))
+    assert row_norms(x).tobytes() == np.linalg.norm(x, axis=1).tobytes()
+    assert row_norms(np.zeros((0, 3))).shape == (0,)

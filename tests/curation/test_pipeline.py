@@ -217,7 +217,7 @@ def test_resume_after_kill_9_gives_identical_shards(corpus, tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", _RUN, str(raw), str(killed), hook], env=env)
     deadline, cached = time.monotonic() + 60, []
     while time.monotonic() < deadline and proc.poll() is None:
-        cached = list((killed / ".cache").glob("*/*.arrow")) if (killed / ".cache").is_dir() else []
+        cached = list((killed / ".cache").glob("*/*.row")) if (killed / ".cache").is_dir() else []
         if len(cached) >= 2:
             break
         time.sleep(0.01)
@@ -234,6 +234,43 @@ def test_resume_after_kill_9_gives_identical_shards(corpus, tmp_path):
     a = {p: {k: v for k, v in r.items() if k not in drop} for p, r in manifest(clean).items()}
     b = {p: {k: v for k, v in r.items() if k not in drop} for p, r in manifest(killed).items()}
     assert a == b
+
+
+def renamed_load(path: str) -> list:
+    """rigbench.load, with asset ids that are not the content ids (and sort in another order)."""
+    import dataclasses
+
+    import rigbench
+
+    return [dataclasses.replace(a, asset_id=a.asset_id[::-1]) for a in rigbench.load(path)]
+
+
+def _shard_bytes(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted((out / "shards").iterdir())}
+
+
+@pytest.mark.parametrize("loader", [None, f"{__name__}:renamed_load"])
+def test_shards_written_during_the_run_equal_shards_written_at_the_end(corpus, tmp_path, monkeypatch, loader):
+    from rigbench.curation import pipeline
+
+    raw = make_raw(tmp_path / "raw", dict.fromkeys(RESUME_SUBSET))
+    config = CurateConfig(workers=1, work=WorkConfig(loader=loader))
+    streamed = {}
+    finish = pipeline._Shards.finish
+
+    def spy(self):
+        streamed["files"] = finish(self)
+        return streamed["files"]
+
+    monkeypatch.setattr(pipeline._Shards, "finish", spy)
+    curate(raw, tmp_path / "during", config)
+    # The built-in loaders stream; asset ids other than the content ids fall back to the end.
+    assert (streamed["files"] is None) == (loader is not None)
+    monkeypatch.setattr(pipeline._Shards, "finish", lambda self: self.abort())
+    curate(raw, tmp_path / "after", config)
+    assert _shard_bytes(tmp_path / "during") == _shard_bytes(tmp_path / "after")
+    ids = pq.read_table(tmp_path / "during" / "shards", columns=["asset_id"]).column(0).to_pylist()
+    assert ids == sorted(ids) and len(ids) == 5  # RiggedSimple has too few joints
 
 
 def test_ray_executor_writes_the_same_shards(corpus, tmp_path):

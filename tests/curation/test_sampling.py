@@ -93,3 +93,28 @@ def test_fast_path_is_bit_identical_to_the_reference():
         for n in (1, 9, 8192):
             got, want = sample_surface(v, f, n=n, seed=seed), _reference(v, f, n, seed)
             assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
+
+
+def test_pick_faces_is_searchsorted():
+    from rigbench.curation.sampling import _pick_faces
+
+    rng = np.random.default_rng(3)
+    for trial in range(200):
+        area = rng.random(int(rng.integers(1, 400))) ** 3
+        area[rng.random(len(area)) < 0.3] = 0.0  # runs of equal cumulative values
+        cum = np.cumsum(area)
+        if not cum[-1] > 0:
+            continue
+        pick = rng.random(int(rng.integers(0, 900))) * cum[-1]
+        pick[: len(pick) // 4] = rng.choice(cum, len(pick) // 4)  # draws exactly on a boundary
+        assert np.array_equal(_pick_faces(cum, pick), np.searchsorted(cum, pick, side="right")), trial
+
+
+def test_given_triangle_terms_change_nothing():
+    from rigbench.curation.mesh import triangle_terms
+
+    rng = np.random.default_rng(4)
+    v, f = rng.normal(size=(50, 3)), rng.integers(0, 50, (80, 3))
+    a = sample_surface(v, f, n=500, seed=2)
+    b = sample_surface(v, f, n=500, seed=2, terms=triangle_terms(v, f))
+    assert a[0].tobytes() == b[0].tobytes() and a[1].tobytes() == b[1].tobytes()

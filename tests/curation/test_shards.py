@@ -8,9 +8,16 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from rigbench.curation.cache import ResultCache, row_batch
+from rigbench.curation.cache import ResultCache, row_batch, row_nbytes, rows_table
 from rigbench.curation.dataset import open_dataset
-from rigbench.curation.shards import ROW_GROUP_ROWS, parse_size, write_index, write_manifest, write_shards
+from rigbench.curation.shards import (
+    ROW_GROUP_ROWS,
+    ShardStream,
+    parse_size,
+    write_index,
+    write_manifest,
+    write_shards,
+)
 from rigbench.curation.work import FileResult, WorkConfig
 from rigbench.errors import RigbenchError
 from rigbench.schema import MANIFEST_SCHEMA, SHARD_SCHEMA
@@ -41,16 +48,57 @@ def test_row_batch_matches_the_shard_schema_and_values():
     assert got["faces"] == [[0, 1, 2], [2, 3, 4]]
 
 
+def _variants() -> list[dict]:
+    """Fake rows with every nullable column null in some rows, set in others, and unicode names."""
+    rows = []
+    for k in range(7):
+        row = fake_row(k, n_points=3 + k)
+        if k % 2:
+            row.update(labels=[f"l{i}" for i in range(6)], category_source=None, category_confidence=None)
+        if k % 3 == 1:
+            row.update(skin_vertex=None, skin_joint=None, skin_weight=None, flags=None)
+        if k == 4:
+            row.update(names=["腰", "左ひじ", "tête", "j3", "", "j5"], warnings=["dropped 2 bones"],
+                       groups=["main"] * 6)
+        rows.append(row)
+    return rows
+
+
+def test_row_nbytes_is_the_batch_size():
+    for row in _variants():
+        assert row_nbytes(row, "a/b.glb", "g-1") == row_batch(row, "a/b.glb", "g-1").nbytes
+
+
+def test_rows_table_equals_the_concatenated_row_batches_and_writes_the_same_bytes(tmp_path):
+    import pyarrow as pa
+
+    rows = _variants()
+    full = [{**r, "source": f"s{i}", "group_id": "g"} for i, r in enumerate(rows)]
+    want = pa.Table.from_batches([row_batch(r, f"s{i}", "g") for i, r in enumerate(rows)])
+    got = rows_table(full)
+    assert got.schema.equals(SHARD_SCHEMA, check_metadata=True) and got.equals(want)
+    for part in ([full[0], full[2]], [full[1], full[3]]):  # all set, all null: the one-array paths
+        assert rows_table(part).equals(pa.Table.from_batches([row_batch(r, r["source"], "g") for r in part]))
+    a = write_shards(tmp_path / "a", [(1, lambda r=r: r, {}) for r in full], 1 << 30)
+    b = write_shards(tmp_path / "b", [(1, lambda i=i, r=r: pa.Table.from_batches([row_batch(r, f"s{i}", "g")]), {})
+                                      for i, r in enumerate(rows)], 1 << 30)
+    assert a == b
+
+
 def test_cache_round_trip_and_key_depends_on_config(tmp_path):
     cache = ResultCache(tmp_path, WorkConfig().key())
     r = FileResult("x.glb", "c" * 64, "accepted", asset_id="c" * 64, n_joints=6, row=fake_row(2))
     cache.put(r)
     got = cache.get("c" * 64)
     assert got.status == "accepted" and got.n_joints == 6 and got.row_bytes > 0 and got.row is None
-    table = cache.row("c" * 64)
-    assert table.num_rows == 1 and table.schema.equals(SHARD_SCHEMA, check_metadata=True)
+    row = cache.row("c" * 64)
+    for name, value in fake_row(2).items():  # every value back, arrays bit for bit
+        got = row[name]
+        assert (got.tobytes() == np.ascontiguousarray(value).tobytes() and got.shape == np.shape(value)
+                if isinstance(value, np.ndarray) else got == value), name
+    assert row_nbytes(row) == r.row_bytes == row_batch(fake_row(2)).nbytes
     assert cache.get("d" * 64) is None
-    (cache.dir / ("e" * 64 + ".arrow")).write_bytes(b"half a file")
+    (cache.dir / ("e" * 64 + ".row")).write_bytes(b"half a file")
     assert cache.get("e" * 64) is None  # damaged entries are recomputed, not trusted
     assert WorkConfig(min_joints=5).key() != WorkConfig(min_joints=6).key()
     assert WorkConfig().key() == WorkConfig().key()
@@ -79,6 +127,36 @@ def test_shards_split_by_size_small_row_groups_and_identical_bytes(tmp_path):
     # A smaller rerun into the same folder removes the shard it no longer writes.
     fewer = _write(tmp_path / "a", 10, target=one * 40)
     assert len(fewer) == 1 and not (tmp_path / "a" / "shards" / "data-00001.parquet").exists()
+
+
+def test_row_batch_builds_the_arrays_pa_array_builds():
+    import pyarrow as pa
+
+    row = fake_row(3)
+    row["labels"] = ["spine"] * 6
+    batch = row_batch(row, source="a/b.glb", group_id="g")
+    want = pa.RecordBatch.from_pylist([{**{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in row.items()},
+                                        "source": "a/b.glb", "group_id": "g"}], schema=SHARD_SCHEMA)
+    assert batch.equals(want)
+
+
+def test_shard_stream_writes_the_bytes_of_write_shards_and_abort_leaves_no_temporary(tmp_path):
+    import pyarrow as pa
+
+    one = row_batch(fake_row(0)).nbytes
+    entries = _write(tmp_path / "a", 70, target=one * 40)
+    stream = ShardStream(tmp_path / "b", one * 40)
+    for k in range(70):
+        stream.put((one, lambda k=k: pa.Table.from_batches([row_batch(fake_row(k), f"f{k}", "g")])))
+    assert stream.finish() == entries
+    stopped = ShardStream(tmp_path / "c", one * 40)
+    stopped.put((one, lambda: pa.Table.from_batches([row_batch(fake_row(0), "f0", "g")])))
+    stopped.abort()
+    assert list((tmp_path / "c" / "shards").iterdir()) == []
+    broken = ShardStream(tmp_path / "d", one * 40)
+    broken.put((one, lambda: 1 / 0))  # the writer's error reaches the caller
+    with pytest.raises(ZeroDivisionError):
+        broken.finish()
 
 
 def test_open_dataset_checks_the_index(tmp_path):
