@@ -86,6 +86,7 @@ def predict(
     max_new_tokens: Annotated[int | None, typer.Option(min=8, help="Token budget per skeleton")] = None,
     seed: Annotated[int, typer.Option(help="Sampling seed")] = 0,
     limit: Annotated[int | None, typer.Option(min=1, help="Predict only the first N assets")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace predictions already in --out (else an error)")] = False,
     device: Annotated[str | None, typer.Option(help="cpu, cuda (default: cuda when available)")] = None,
 ) -> None:
     """Generate a skeleton per asset of a split with a trained run (grammar-constrained).
@@ -102,7 +103,8 @@ def predict(
         summary = run_predict(run, data, out, split=split, density=density, cls=cls, main_bones=main_bones,
                               batch_size=batch_size, greedy=greedy, temperature=temperature, top_p=top_p,
                               max_new_tokens=max_new_tokens, seed=seed, limit=limit, device=device,
-                              constrain_density=constrain_density, progress=lambda n: bar.advance(task, n))
+                              constrain_density=constrain_density, overwrite=overwrite,
+                              progress=lambda n: bar.advance(task, n))
     typer.echo(f"wrote {summary.written} predictions ({split}) to {out}: mean {summary.mean_joints:.1f} joints, "
                f"{summary.failed} failed (failures.jsonl)")
 

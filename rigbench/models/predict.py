@@ -119,6 +119,18 @@ def _prompt(tok, row: dict, main_bones: str | Path | None, source) -> np.ndarray
     return tok.encode_prefix(source(row))
 
 
+def _prepare_out(out: Path, overwrite: bool) -> None:
+    """Create ``out``; predictions already there would be scored with the new ones, so they are
+    an error unless ``overwrite``, which removes them (``*.json``, ``failures.jsonl``) first."""
+    old = sorted(out.glob("*.json")) + [p for p in (out / "failures.jsonl",) if p.exists()] if out.is_dir() else []
+    if old and not overwrite:
+        raise RigbenchError(f"{out}: already holds {len(old)} prediction file(s); choose an empty folder "
+                            "or pass --overwrite to replace them")
+    for p in old:
+        p.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
 def _chunks(rows: Iterable[dict], n: int) -> Iterable[list[dict]]:
     buf: list[dict] = []
     for r in rows:
@@ -134,7 +146,7 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
             cls: str = "auto", main_bones: str | Path | None = None, batch_size: int = 8, greedy: bool = False,
             temperature: float = 1.0, top_p: float = 0.95, max_new_tokens: int | None = None, seed: int = 0,
             limit: int | None = None, device: str | None = None, constrain_density: bool = False,
-            progress: Callable[[int], None] | None = None) -> PredictSummary:
+            overwrite: bool = False, progress: Callable[[int], None] | None = None) -> PredictSummary:
     """Generate a skeleton for each asset of ``split`` (module doc); returns counts."""
     dev = device or ("cuda" if torch.cuda.is_available() else "cpu")
     model, meta = load_run(run, map_location=dev)
@@ -145,7 +157,7 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
     level, klass = resolve_density(density, c.n_density), resolve_cls(cls)
     source = _main_bone_source(main_bones)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    _prepare_out(out, overwrite)
     gen = torch.Generator(device=dev).manual_seed(seed)
     written, failed, joints_total, seen = 0, [], 0, 0
     rows = iter_rows(split_files(data, split))

@@ -124,3 +124,17 @@ def test_predict_constrain_density_keeps_counts_in_the_level(trained, tmp_path):
     lo, hi = level_range(model, 1)
     for f in sorted(out.glob("*.json")):
         assert lo <= len(json.loads(f.read_text())["joints"]) <= hi
+
+
+def test_predict_into_a_folder_with_predictions_needs_overwrite(trained, tmp_path, capsys):
+    ds, run = trained
+    out = tmp_path / "again"
+    out.mkdir()
+    (out / "stale-asset.json").write_text('{"joints": [[0, 0, 0]], "parents": [-1], "names": ["a"]}')
+    args = ["predict", str(run), str(ds), "--split", "test", "--max-new-tokens", "20", "--out", str(out)]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip()
+    assert "already holds 1 prediction file" in err and "--overwrite" in err and len(err.splitlines()) == 1
+    assert (out / "stale-asset.json").exists()
+    assert main([*args, "--overwrite"]) == 0
+    assert not (out / "stale-asset.json").exists() and len(list(out.glob("*.json"))) == 2
