@@ -3,6 +3,7 @@
     python bench/model_report_extras.py density OUT PREDS_1 PREDS_2 PREDS_3
     python bench/model_report_extras.py mainbones OUT PREDS [--tau 0.01,0.05]
     python bench/model_report_extras.py subset OUT PREDS RESULTS.parquet [RESULTS.parquet ...]
+    python bench/model_report_extras.py teacher OUT RUN [--n 16] [--split test]
 
 density:   mean / median generated joint count per folder of predictions
            (``rigbench predict --density 1|2|3``), beside the ground truth of
@@ -17,6 +18,10 @@ mainbones: for predictions made with ``--main-bones gt --cls humanoid-aux``:
 subset:    means of ``rigbench score`` per-asset results over the assets
            that have a prediction in PREDS (a model predicted with --limit N is
            compared with the baselines on the same N assets).
+teacher:   teacher-forced next-token accuracy of a run on the first N assets of a
+           split, per slot of the 6-token joint tuple (x y z px py pz) and for the
+           other tokens (GROUP, EOS): exact, within one bin, mean NLL; and the
+           probability the model gives EOS where the sequence really ends.
 """
 
 from __future__ import annotations
@@ -109,16 +114,57 @@ def _failed_ids(preds: Path) -> set[str]:
         else set()
 
 
+def teacher(out: Path, run: Path, split: str, n: int) -> None:
+    import torch
+
+    from rigbench.models.data import collate, example_from_row
+    from rigbench.models.train import load_run
+    from rigbench.tokenization import get_tokenizer
+
+    model, meta = load_run(run)
+    model.eval()
+    tok = get_tokenizer(meta["tokenizer"]["name"], bins=meta["tokenizer"]["bins"])
+    rng = np.random.default_rng(0)
+    hit, near, nll, cnt = np.zeros(7), np.zeros(7), np.zeros(7), np.zeros(7)
+    p_eos = []
+    for k, row in enumerate(iter_rows(split_files(out, split))):
+        if k == n:
+            break
+        b = collate([example_from_row(row, tok, model.config.n_points, rng, None)], tok.vocab.pad)
+        with torch.no_grad():
+            logits, _, _ = model(b["points"], b["normals"], b["cls"], b["n_joints"], b["idx"], None)
+        lp = torch.log_softmax(logits[0].float(), -1).numpy()
+        tgt = b["targets"][0].numpy()
+        coord = tgt < tok.bins
+        slot = np.where(coord, (np.cumsum(coord) - 1) % 6, 6)
+        pred = lp.argmax(-1)
+        for s in range(7):
+            m = slot == s
+            cnt[s] += m.sum()
+            hit[s] += (pred[m] == tgt[m]).sum()
+            near[s] += (np.abs(pred[m] - tgt[m]) <= 1).sum() if s < 6 else 0
+            nll[s] -= lp[np.flatnonzero(m), tgt[m]].sum()
+        p_eos.append(float(np.exp(lp[-1, tok.vocab.eos])))
+    names = ["x", "y", "z", "px", "py", "pz", "other"]
+    for s in range(7):
+        print(f"{names[s]:6s} tokens {int(cnt[s]):6d}  exact {hit[s] / cnt[s]:.3f}  within 1 bin "
+              f"{near[s] / cnt[s] if s < 6 else float('nan'):.3f}  NLL {nll[s] / cnt[s]:.3f}")
+    print(f"p(EOS) where the sequence ends: median {np.median(p_eos):.3f}, mean {np.mean(p_eos):.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=["density", "mainbones", "subset"])
+    ap.add_argument("what", choices=["density", "mainbones", "subset", "teacher"])
     ap.add_argument("out", type=Path)
     ap.add_argument("preds", type=Path, nargs="+")
     ap.add_argument("--split", default="test")
     ap.add_argument("--tau", default="0.01,0.05")
     ap.add_argument("--bins", type=int, default=128)
+    ap.add_argument("--n", type=int, default=16)
     a = ap.parse_args()
-    if a.what == "subset":
+    if a.what == "teacher":
+        teacher(a.out, a.preds[0], a.split, a.n)
+    elif a.what == "subset":
         subset(a.preds[0], a.preds[1:])
     elif a.what == "density":
         density(a.out, a.preds, a.split)

@@ -69,6 +69,7 @@ class ModelConfig:
         if unknown:
             raise RigbenchError(f"unknown model config field(s) {unknown}")
         data = dict(data)
+        data.setdefault("token_features", False)  # runs saved before the field existed had none
         if "density_edges" in data:
             data["density_edges"] = tuple(float(e) for e in data["density_edges"])
         return cls(**data)

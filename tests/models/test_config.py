@@ -35,3 +35,6 @@ def test_get_config_overrides_and_round_trips():
         get_config("tiny", n_embed=3)
     with pytest.raises(RigbenchError, match="unknown model config field"):
         ModelConfig.from_dict({"n_embed": 3})
+    # A run saved before token features existed loads as it was trained: without them.
+    old = {k: v for k, v in c.to_dict().items() if k != "token_features"}
+    assert c.token_features and not ModelConfig.from_dict(old).token_features
