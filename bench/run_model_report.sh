@@ -29,30 +29,30 @@ fi
 if stage score; then
   rigbench baseline retrieval "$W/out" --out "$W/preds/retrieval"
   rigbench baseline centroid "$W/out" --out "$W/preds/centroid"
-  rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --limit "$LIMIT" --out "$W/preds/tiny-semantic" --device cpu
+  rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --limit "$LIMIT" --out "$W/preds/tiny-semantic" --overwrite --device cpu
   rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --limit "$LIMIT" --constrain-density \
-    --out "$W/preds/tiny-semantic-cd" --device cpu
+    --out "$W/preds/tiny-semantic-cd" --overwrite --device cpu
   for m in retrieval centroid tiny-semantic tiny-semantic-cd; do score "$m"; done
   python bench/model_report_extras.py subset "$W/out" "$W/preds/tiny-semantic" "$W/scores/"{tiny-semantic,tiny-semantic-cd,retrieval,centroid}.parquet
 fi
 if stage density; then
   for d in 1 2 3; do
     rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --density "$d" --limit "$LIMIT_D" \
-      --out "$W/preds/density-$d" --device cpu
+      --out "$W/preds/density-$d" --overwrite --device cpu
     rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --density "$d" --limit "$LIMIT_D" \
-      --constrain-density --out "$W/preds/density-cd-$d" --device cpu
+      --constrain-density --out "$W/preds/density-cd-$d" --overwrite --device cpu
   done
   python bench/model_report_extras.py density "$W/out" "$W/preds/density-"{1,2,3} "$W/preds/density-cd-"{1,2,3}
 fi
 if stage mainbones; then
   rigbench predict "$W/runs/semantic" "$W/out" --split test --greedy --cls humanoid-aux --main-bones gt \
-    --limit "$LIMIT_M" --out "$W/preds/mainbones" --device cpu
+    --limit "$LIMIT_M" --out "$W/preds/mainbones" --overwrite --device cpu
   python bench/model_report_extras.py mainbones "$W/out" "$W/preds/mainbones"
 fi
 if stage ablation; then
   for t in ${ABL_TOKS:-dfs semantic-bfs}; do  # ABL_TOKS=dfs: one scheme
     rigbench train "$W/out" --tokenizer "$t" --steps "$ABL_STEPS" "${TRAIN_FLAGS[@]}" --out "$W/runs/abl-$t"
-    rigbench predict "$W/runs/abl-$t" "$W/out" --split test --greedy --limit "$LIMIT_A" --out "$W/preds/abl-$t" --device cpu
+    rigbench predict "$W/runs/abl-$t" "$W/out" --split test --greedy --limit "$LIMIT_A" --out "$W/preds/abl-$t" --overwrite --device cpu
     score "abl-$t"
   done
   python bench/model_report_extras.py subset "$W/out" "$W/preds/abl-dfs" "$W/scores/"{tiny-semantic,abl-dfs,abl-semantic-bfs,retrieval}.parquet
@@ -60,7 +60,7 @@ fi
 if stage real; then  # the Quaternius GLBs of the shared corpus
   rigbench curate ../shared/corpus/quaternius-glb "$W/real" --workers 2 --points 2048
   rigbench split "$W/real" --test 0.8
-  rigbench predict "$W/runs/semantic" "$W/real" --split test --greedy --out "$W/preds/real-tiny" --device cpu
+  rigbench predict "$W/runs/semantic" "$W/real" --split test --greedy --out "$W/preds/real-tiny" --overwrite --device cpu
   rigbench baseline centroid "$W/real" --out "$W/preds/real-centroid"
   rigbench baseline retrieval "$W/real" --out "$W/preds/real-retrieval"
   for m in real-tiny real-centroid real-retrieval; do score "$m" "$W/real"; done
