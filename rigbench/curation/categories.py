@@ -134,11 +134,11 @@ def _biped(joints: np.ndarray, parents: np.ndarray) -> bool:
     test (tests/curation/test_categories.py checks they agree): half its
     cost, paid for every name-decided humanoid.
     """
-    from ..tokenization.structure import _Tree, lateral_axes, symmetry_axis
+    from ..tokenization.structure import Tree, lateral_axes, symmetry_axis
     from ..tokenization.structure_humanoid import humanoid_classes
 
     joints = np.asarray(joints, dtype=np.float64)
-    tree = _Tree(joints, np.asarray(parents))
+    tree = Tree(joints, np.asarray(parents))
     lat_axis, fwd_axis, sign = lateral_axes(joints, True, symmetry_axis(joints))
     lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
     hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
@@ -152,9 +152,9 @@ def _biped(joints: np.ndarray, parents: np.ndarray) -> bool:
 
 def _n_legs(joints: np.ndarray, parents: np.ndarray) -> int:
     """``body_plan(joints, parents)["legs"]`` alone (a tenth of its cost)."""
-    from ..tokenization.structure import _ground_legs, _Tree
+    from ..tokenization.structure import Tree, ground_legs
 
-    return len(_ground_legs(_Tree(np.asarray(joints, dtype=np.float64), np.asarray(parents))))
+    return len(ground_legs(Tree(np.asarray(joints, dtype=np.float64), np.asarray(parents))))
 
 
 def infer_category(skeleton: Skeleton) -> tuple[str, float]:

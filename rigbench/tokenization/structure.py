@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["body_plan", "lateral_axes", "norms", "structural_classes", "symmetry_axis"]
+__all__ = ["Tree", "body_plan", "ground_legs", "lateral_axes", "norms", "structural_classes", "symmetry_axis"]
 
 _PAW = 0.4         # an animal's leg chain ends this low (rigs often stop at the knee or hock)
 
 
-class _Tree:
+class Tree:
     """Children lists and subtree extents of a topologically ordered tree.
 
     Built with Python lists, not numpy scalars: the rules visit joints one
@@ -156,7 +156,7 @@ def _segment(chain: list[int], y: np.ndarray, names: tuple[str, str, str, str, s
     return out
 
 
-def _ground_legs(tree: _Tree) -> list[tuple[int, int]]:
+def ground_legs(tree: Tree) -> list[tuple[int, int]]:
     """(leg top, foot leaf) of every chain that drops to the ground on its own."""
     n = len(tree.parents)
     y = tree.p[:, 1]
@@ -198,7 +198,7 @@ def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
     tentacles; -1: they hang side by side, like ropes; 0 otherwise), ``branching``
     (joints with two or more children)."""
     joints = np.asarray(joints, dtype=np.float64)
-    tree = _Tree(joints, np.asarray(parents))
+    tree = Tree(joints, np.asarray(parents))
     sym = symmetry_axis(joints)
     lat_axis, fwd_axis, sign = lateral_axes(joints, True, sym)
     lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
@@ -213,7 +213,7 @@ def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
     # front and hind legs seen from the side.
     biped = (len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
              and min(y[arms]) > max(y[hips]) + 0.15 * height)
-    legs = _ground_legs(tree)
+    legs = ground_legs(tree)
     allowed = np.ones(len(parents), bool)
     for top, _ in legs:
         allowed[tree.subtree(top)] = False
@@ -236,7 +236,7 @@ def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
             "branching": sum(len(c) >= 2 for c in tree.children)}
 
 
-def _longest_path(tree: _Tree, allowed: np.ndarray, weight: np.ndarray | None = None) -> list[int]:
+def _longest_path(tree: Tree, allowed: np.ndarray, weight: np.ndarray | None = None) -> list[int]:
     """Longest (bone-length weighted) path through the allowed joints, as a list of joints.
 
     ``weight``: (3,) per-axis factors on bone vectors; a zero lateral factor keeps
@@ -286,7 +286,7 @@ def structural_classes(joints: np.ndarray, parents: np.ndarray, category: str) -
     """
     joints = np.asarray(joints, dtype=np.float64)
     parents = np.asarray(parents)
-    tree = _Tree(joints, parents)
+    tree = Tree(joints, parents)
     humanoid = category == "humanoid"
     lat_axis, fwd_axis, sign = lateral_axes(joints, humanoid)
     centre = np.median(joints[:, lat_axis])

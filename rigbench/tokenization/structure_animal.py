@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .structure import _ground_legs, _longest_path, _segment, _Tree
+from .structure import Tree, _longest_path, _segment, ground_legs
 
 __all__ = ["animal_classes", "prop_classes"]
 
@@ -26,7 +26,7 @@ _FRONT = ("front_shoulder", "front_upper_leg", "front_lower_leg", "front_foot", 
 _HIND = ("", "hind_upper_leg", "hind_lower_leg", "hind_foot", "hind_toe")
 
 
-def _direction(tree: _Tree, top: int) -> np.ndarray:
+def _direction(tree: Tree, top: int) -> np.ndarray:
     """Unit direction of the chain that starts at ``top`` (from its parent to its farthest joint)."""
     sub = tree.subtree(top)
     start = tree.p[tree.parents[top]]
@@ -36,7 +36,7 @@ def _direction(tree: _Tree, top: int) -> np.ndarray:
     return d / n if n > 0 else np.array([0.0, 1.0, 0.0])
 
 
-def _own_direction(tree: _Tree, top: int) -> np.ndarray | None:
+def _own_direction(tree: Tree, top: int) -> np.ndarray | None:
     """Unit direction from ``top`` to the farthest joint of its subtree (None for a lone joint)."""
     sub = tree.subtree(top)
     if len(sub) < 2:
@@ -46,7 +46,7 @@ def _own_direction(tree: _Tree, top: int) -> np.ndarray | None:
     return d / max(float(np.linalg.norm(d)), 1e-12)
 
 
-def _head_off(tree: _Tree, k: int, lat_axis: int) -> str:
+def _head_off(tree: Tree, k: int, lat_axis: int) -> str:
     """Class of a chain leaving the head, from where it starts and which way it runs."""
     sub = tree.subtree(k)
     start = _direction(tree, k) if len(sub) > 1 else tree.p[k] - tree.p[tree.parents[k]]
@@ -71,7 +71,7 @@ def _head_off(tree: _Tree, k: int, lat_axis: int) -> str:
         float(np.linalg.norm(tree.p[k] - tree.p[tree.parents[k]])), 1e-12) else "ear"
 
 
-def animal_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, category: str) -> list[str | None]:
+def animal_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, category: str) -> list[str | None]:
     """Per-joint classes of a tetrapod, bird or aquatic skeleton (module doc)."""
     n = len(tree.parents)
     y = tree.p[:, 1]
@@ -88,7 +88,7 @@ def animal_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int,
                     for j in tree.subtree(c):
                         labels[j] = "tentacle"
                         allowed[j] = False
-    legs = [] if aquatic else _ground_legs(tree)
+    legs = [] if aquatic else ground_legs(tree)
     if len(legs) >= 3:
         # Legs come in side pairs; a centred chain that droops to the ground is a tail.
         legs = [(t, g) for t, g in legs if max(abs(lat[t]), abs(lat[g])) > 0.02 * extent] or legs
@@ -198,7 +198,7 @@ def animal_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int,
     return labels
 
 
-def prop_classes(tree: _Tree) -> list[str]:
+def prop_classes(tree: Tree) -> list[str]:
     """Root, the straight chains leaving it (spine), everything else (accessory)."""
     n = len(tree.parents)
     labels = ["accessory"] * n
@@ -224,7 +224,7 @@ def prop_classes(tree: _Tree) -> list[str]:
     return labels
 
 
-def _along(tree: _Tree, k: int, j: int) -> float:
+def _along(tree: Tree, k: int, j: int) -> float:
     """Cosine between bone (parent(k) -> k) and bone (k -> j)."""
     d = tree.p[k] - tree.p[tree.parents[k]]
     e = tree.p[j] - tree.p[k]

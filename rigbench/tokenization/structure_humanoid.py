@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .structure import _segment, _Tree
+from .structure import Tree, _segment
 
 __all__ = ["humanoid_classes"]
 
@@ -27,7 +27,7 @@ _GROUND = 0.22  # a humanoid's foot ends this close to the lowest joint (fractio
 _ARM_REACH = 0.18  # an arm reaches this far sideways (fraction of height) from the spine
 
 
-def _arm(tree: _Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, str]:
+def _arm(tree: Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, str]:
     """Shoulder/upper/lower arm, hand and fingers of the arm subtree at ``top``."""
     reach = {}
     side = np.abs(lat).tolist()  # Python floats: max() below keeps its NaN behaviour
@@ -93,7 +93,7 @@ def _arm(tree: _Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, s
     return out
 
 
-def humanoid_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str | None]:
+def humanoid_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str | None]:
     """Per-joint humanoid classes (module doc); lat: (J,) signed sideways coordinate (+ = left),
     fwd: (J,) forward coordinate. None where nothing applies."""
     n = len(tree.parents)
@@ -172,7 +172,7 @@ def humanoid_classes(tree: _Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str 
     return labels
 
 
-def _chain_length(tree: _Tree, top: int) -> float:
+def _chain_length(tree: Tree, top: int) -> float:
     """Bone length from ``top``'s parent along the chain to the farthest joint of its subtree."""
     start = tree.p[tree.parents[top]]
     far = tree.farthest(tree.subtree(top), start)
@@ -180,7 +180,7 @@ def _chain_length(tree: _Tree, top: int) -> float:
     return float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
 
 
-def _auxiliary_humanoid(tree: _Tree, labels: list[str | None], lat: np.ndarray, fwd: np.ndarray, height: float) -> None:
+def _auxiliary_humanoid(tree: Tree, labels: list[str | None], lat: np.ndarray, fwd: np.ndarray, height: float) -> None:
     """Label the chains left over once the main body is known, by where they hang and which way."""
     y = tree.p[:, 1]
     par = tree.par

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from rigbench.tokenization.structure import _asymmetry, _longest_path, _Tree, norms
+from rigbench.tokenization.structure import Tree, _asymmetry, _longest_path, norms
 
 
 def _random_tree(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -26,7 +26,7 @@ def test_norms_are_the_floats_of_np_linalg_norm_per_row():
 def test_tree_extents_subtrees_and_farthest():
     rng = np.random.default_rng(1)
     joints, parents = _random_tree(rng, 40)
-    tree = _Tree(joints, parents)
+    tree = Tree(joints, parents)
     for k in range(40):
         sub = tree.subtree(k)
         inside = [j for j in range(40) if k in tree.chain_to(0, j)]
@@ -35,10 +35,10 @@ def test_tree_extents_subtrees_and_farthest():
         want = max(sub, key=lambda j: (float(np.linalg.norm(joints[j] - joints[0])), -j))
         assert tree.farthest(sub, joints[0]) == want
     same = np.zeros((3, 3))  # ties go to the lowest index, as the key (distance, -j) says
-    assert _Tree(same, np.array([-1, 0, 0])).farthest([2, 1, 0], np.ones(3)) == 0
+    assert Tree(same, np.array([-1, 0, 0])).farthest([2, 1, 0], np.ones(3)) == 0
 
 
-def _longest_path_reference(tree: _Tree, allowed: np.ndarray, weight: np.ndarray) -> list[int]:
+def _longest_path_reference(tree: Tree, allowed: np.ndarray, weight: np.ndarray) -> list[int]:
     """The one-norm-per-step form the fast path replaced."""
     n = len(tree.parents)
     adj: list[list[int]] = [[] for _ in range(n)]
@@ -73,7 +73,7 @@ def test_longest_path_matches_the_reference(seed):
     joints, parents = _random_tree(rng, int(rng.integers(2, 120)))
     if seed % 2:
         joints = np.round(joints)  # many equal lengths: the ties must break the same way
-    tree = _Tree(joints, parents)
+    tree = Tree(joints, parents)
     allowed = rng.random(len(parents)) < 0.8
     allowed[0] = True
     weight = np.array([1.0, 0.5, 0.0])
