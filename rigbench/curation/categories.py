@@ -128,26 +128,12 @@ def _name_votes(skeleton: Skeleton) -> dict[str, float]:
 
 
 def _biped(joints: np.ndarray, parents: np.ndarray) -> bool:
-    """``body_plan(joints, parents)["biped"]`` without the features it does not need.
-
-    The same steps as ``tokenization.structure.body_plan`` up to its biped
-    test (tests/curation/test_categories.py checks they agree): half its
-    cost, paid for every name-decided humanoid.
-    """
-    from ..tokenization.structure import Tree, lateral_axes, symmetry_axis
-    from ..tokenization.structure_humanoid import humanoid_classes
+    """``body_plan(joints, parents)["biped"]`` without the features it does not need:
+    half its cost, paid for every name-decided humanoid."""
+    from ..tokenization.structure import Tree, is_biped, lateral_axes, symmetry_axis
 
     joints = np.asarray(joints, dtype=np.float64)
-    tree = Tree(joints, np.asarray(parents))
-    lat_axis, fwd_axis, sign = lateral_axes(joints, True, symmetry_axis(joints))
-    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
-    hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
-    y = joints[:, 1]
-    height = max(float(np.ptp(y)), 1e-9)
-    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
-    arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
-    return bool(len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
-                and min(y[arms]) > max(y[hips]) + 0.15 * height)
+    return is_biped(joints, Tree(joints, np.asarray(parents)), *lateral_axes(joints, True, symmetry_axis(joints)))
 
 
 def _n_legs(joints: np.ndarray, parents: np.ndarray) -> int:

@@ -43,7 +43,7 @@ from .dataset import Dataset, open_dataset
 from .shards import ROW_GROUP_ROWS, WRITER_OPTIONS, file_entry
 from .split import SPLITS, SplitConfig, SplitResult, assign_splits
 
-__all__ = ["META_COLUMNS", "SplitSummary", "read_previous", "run_split"]
+__all__ = ["META_COLUMNS", "SplitSummary", "read_previous", "run_split", "swap_in"]
 
 META_COLUMNS = ["asset_id", "source", "format", "category", "n_joints", "group_id"]
 # The curated shards' fixed options (reproducible bytes), dictionary-encoding every column.
@@ -186,7 +186,7 @@ def _write_assignment(folder: Path, meta: pa.Table, result: SplitResult) -> tupl
     return parquet, reference
 
 
-def _swap_in(tmp: Path, final: Path) -> None:
+def swap_in(tmp: Path, final: Path) -> None:
     """Replace ``final`` with ``tmp`` (two renames; the old folder is removed after)."""
     old = final.with_name(f".{final.name}.old-{os.getpid()}")
     if final.exists():
@@ -242,7 +242,7 @@ def run_split(
         parquet, csv_path = _write_assignment(tmp, meta, result)
         reports = write_report(tmp, result, col, config, previous_from=previous_from)
         _write_index(tmp, root, result, config, files, parquet, csv_path, reports, previous_from)
-        _swap_in(tmp, final)
+        swap_in(tmp, final)
     except (OSError, pa.ArrowException) as err:
         shutil.rmtree(tmp, ignore_errors=True)
         raise SplitError(f"{root}: cannot write the split ({type(err).__name__}: {err})") from err

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Tree", "body_plan", "ground_legs", "lateral_axes", "norms", "structural_classes", "symmetry_axis"]
+__all__ = ["Tree", "body_plan", "ground_legs", "is_biped", "lateral_axes", "norms", "structural_classes",
+           "symmetry_axis"]
 
 _PAW = 0.4         # an animal's leg chain ends this low (rigs often stop at the knee or hock)
 
@@ -190,6 +191,25 @@ def ground_legs(tree: Tree) -> list[tuple[int, int]]:
     return sorted(legs.items())
 
 
+def is_biped(joints: np.ndarray, tree: Tree, lat_axis: int, fwd_axis: int, sign: float) -> bool:
+    """Two legs and two arms found as for a humanoid, the legs close together under arms that
+    sit well above them: not a quadruped's front and hind legs seen from the side.
+
+    joints: (J, 3); the axes as ``lateral_axes(joints, True, symmetry_axis(joints))`` returns them.
+    """
+    from .structure_humanoid import humanoid_classes
+
+    parents = tree.parents
+    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
+    hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
+    y = joints[:, 1]
+    height = max(float(np.ptp(y)), 1e-9)
+    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
+    arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
+    return bool(len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
+                and min(y[arms]) > max(y[hips]) + 0.15 * height)
+
+
 def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
     """Shape features for category inference: ``biped`` (1 when two legs and two arms
     are found as for a humanoid), ``legs`` (chains dropping to the ground), ``wide``
@@ -201,18 +221,7 @@ def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
     tree = Tree(joints, np.asarray(parents))
     sym = symmetry_axis(joints)
     lat_axis, fwd_axis, sign = lateral_axes(joints, True, sym)
-    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
-    from .structure_humanoid import humanoid_classes
-
-    hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
-    y = joints[:, 1]
-    height = max(float(np.ptp(y)), 1e-9)
-    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
-    arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
-    # Two legs close together under arms that sit well above them: not a quadruped's
-    # front and hind legs seen from the side.
-    biped = (len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
-             and min(y[arms]) > max(y[hips]) + 0.15 * height)
+    biped = is_biped(joints, tree, lat_axis, fwd_axis, sign)
     legs = ground_legs(tree)
     allowed = np.ones(len(parents), bool)
     for top, _ in legs:

@@ -33,7 +33,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..curation.dataset import Dataset, dataset_lock, open_dataset
-from ..curation.shards import WRITER_OPTIONS
+from ..curation.shards import WRITER_OPTIONS, file_entry
+from ..curation.split_io import swap_in
 from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
 from ..schema import SCHEMA_VERSION, TOKEN_SCHEMA
 from .dataset_ops import read_skeletons
@@ -152,18 +153,8 @@ class _Writer:
         path = self.folder / f"tokens-{len(self.entries):05d}.parquet"
         table = pa.Table.from_pylist(self.buf, schema=TOKEN_SCHEMA)
         pq.write_table(table, str(path), row_group_size=4096, **_WRITER)
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        self.entries.append({"path": path.name, "rows": table.num_rows, "bytes": path.stat().st_size,
-                             "sha256": digest})
+        self.entries.append(file_entry(self.folder, path, table.num_rows))
         self.buf = []
-
-
-def _swap_in(tmp: Path, final: Path) -> None:
-    old = final.with_name(f".{final.name}.old-{os.getpid()}")
-    if final.exists():
-        os.replace(final, old)
-    os.replace(tmp, final)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def _finish(root: Path, source: Path, tok: Tokenizer, stats: SchemeStats, writer: _Writer,
@@ -182,7 +173,7 @@ def _finish(root: Path, source: Path, tok: Tokenizer, stats: SchemeStats, writer
              "source": {"index_sha256": hashlib.sha256((source / "index.json").read_bytes()).hexdigest()}}
     (writer.folder / "index.json").write_text(json.dumps(index, indent=2) + "\n")
     final = root / "tokens" / f"{tok.name}-{tok.bins}"
-    _swap_in(writer.folder, final)
+    swap_in(writer.folder, final)
     return final
 
 
