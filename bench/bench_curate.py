@@ -134,15 +134,15 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
     from functools import partial
 
     from rigbench.curation.cache import ResultCache
-    from rigbench.curation.categories import infer_category
     from rigbench.curation.dedup import fingerprint
     from rigbench.curation.discover import discover
     from rigbench.curation.filters import filter_asset
     from rigbench.curation.mesh import triangle_terms
     from rigbench.curation.pipeline import _hash_input
     from rigbench.curation.sampling import sample_surface, seed_for
-    from rigbench.curation.shards import write_shards
     from rigbench.curation.work import FileTask, WorkConfig, _curate_asset, _load, warm_up
+    from rigbench.dataset.shards import write_shards
+    from rigbench.semantics.categories import infer_category
 
     def best(fn):  # ((best wall seconds, best CPU seconds of this process), last value)
         times, cpus, out = [], [], None

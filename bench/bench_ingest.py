@@ -17,7 +17,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import rigbench
-from rigbench.curation.loaders import loaders
+from rigbench.formats.reading import loaders
 
 
 def main() -> None:

@@ -36,7 +36,7 @@ from rigbench.models.labeler import (
     synth_samples,
     train_labeler,
 )
-from rigbench.tokenization.labels import RuleLabeler
+from rigbench.semantics.labels import RuleLabeler
 
 
 def _accuracy(labeler, samples) -> dict[str, tuple[int, int]]:

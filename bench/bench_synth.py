@@ -17,8 +17,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from rigbench.curation.synth import band_of, generate
-from rigbench.curation.synth_write import FORMATS, write_asset
+from rigbench.synth.assets import band_of, generate
+from rigbench.synth.write import FORMATS, write_asset
 
 
 def main() -> None:

@@ -7,13 +7,13 @@ Prints
    every scheme on random 50-joint labelled skeletons; the target is the
    semantic scheme >= 10,000/s;
 2. per source (the corpus files loaded with ``rigbench.load`` and
-   normalized; ``rigbench.curation.synth.generate``), a table of sequence
+   normalized; ``rigbench.synth.assets.generate``), a table of sequence
    length (mean, p50, p95, max; BOS/EOS included) per scheme, the share of
    skeletons with a quantization collision, and the skeletons too long for
    ``parent-index``.
 
 Labels: synth skeletons carry their own; corpus skeletons are labelled with
-the rule-based labeler (``rigbench.tokenization.labels``) when it imports,
+the rule-based labeler (``rigbench.semantics.labels``) when it imports,
 else tokenized without labels (everything in main).
 """
 
@@ -65,7 +65,7 @@ def corpus_skeletons(corpus: Path) -> list[tuple[Skeleton, list[str] | None, str
     import rigbench
 
     try:
-        from rigbench.tokenization.labels import label_skeleton
+        from rigbench.semantics.labels import label_skeleton
     except ImportError:
         label_skeleton = None
     out, failed = [], 0
@@ -91,7 +91,7 @@ def corpus_skeletons(corpus: Path) -> list[tuple[Skeleton, list[str] | None, str
 
 
 def synth_skeletons(n: int) -> list[tuple[Skeleton, list[str] | None, str | None]]:
-    from rigbench.curation.synth import generate
+    from rigbench.synth.assets import generate
 
     out = []
     for s in generate(n, seed=0):

@@ -1,9 +1,10 @@
 """rigbench: rigged-asset curation, skeleton tokenization and a pinned skeleton benchmark."""
 
-from .curation.loaders import load, loaders
-from .curation.writers import save
 from .errors import RigbenchError
+from .formats.reading import load, loaders
+from .formats.writing import save
 from .skeleton import Normalization, RiggedAsset, Skeleton, SkinWeights
+from .version import __version__  # noqa: F401  (rigbench.__version__)
 
 __all__ = [
     "Normalization",
@@ -15,4 +16,3 @@ __all__ = [
     "loaders",
     "save",
 ]
-__version__ = "0.1.0"

@@ -1,6 +1,6 @@
 """Where the checked-in tables of ``manifests/`` live.
 
-DESIGN keeps taxonomies, alias tables and reference splits in the top-level
+the project keeps taxonomies, alias tables and reference splits in the top-level
 ``manifests/`` folder, next to the package; the README installs the package
 in editable mode, so the folder is found beside it.
 """

@@ -1,13 +1,14 @@
-"""Shared fixtures: the real corpus at ../shared/corpus and its goldens."""
+"""Shared fixtures: the real corpus (``$RIGBENCH_CORPUS``, default ``../shared/corpus``) and its goldens."""
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
 
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
+CORPUS = Path(os.environ.get("RIGBENCH_CORPUS") or Path(__file__).resolve().parents[1].parent / "shared" / "corpus")
 
 
 def goldens() -> list[dict]:

@@ -3,7 +3,7 @@ import json
 import pytest
 
 from rigbench.cli import main
-from rigbench.sample import sample_asset
+from rigbench.synth.sample import sample_asset
 
 
 @pytest.fixture(autouse=True)

@@ -26,8 +26,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from scipy.spatial import cKDTree
 
+from ..dataset.reader import split_files
 from ..errors import RigbenchError
-from .scoring import split_files
 
 __all__ = [
     "D2_BINS",

@@ -20,9 +20,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from ..dataset.reader import split_files
 from ..errors import RigbenchError
 from .aggregate import summarize
-from .scoring import ResultsMeta, read_results, split_files
+from .scoring import ResultsMeta, read_results
 
 __all__ = ["Report", "build_leaderboard", "markdown_table", "rank"]
 

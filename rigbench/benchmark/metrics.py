@@ -1,4 +1,4 @@
-"""The pinned skeleton metrics (DESIGN §Metrics): pure functions over arrays.
+"""The pinned skeleton metrics (docs/metrics.md): pure functions over arrays.
 
 Both skeletons are in the ground truth's normalized frame (mesh box centred at
 the origin, longest side 1), so tau = 0.01 is 1% of the box and RigNet's
@@ -12,7 +12,7 @@ Conventions every function here shares:
   result is a ``(T,)`` array, for curves). "Within tau" is strict: ``d < tau``.
 - An **empty prediction** (0 joints) is a failure: precision = recall = F1 =
   accuracy = 0, and the chamfer distances are those of a one-joint prediction
-  at the box centre (the origin), as DESIGN prescribes for failed assets.
+  at the box centre (the origin), as the protocol prescribes for failed assets.
   An empty ground truth is an error.
 - ``protocol="rignet"`` (default) samples bones as RigNet / MagicArticulate /
   Puppeteer do and measures point-to-sample distances; ``protocol="exact"``
@@ -109,7 +109,7 @@ def _inputs(pred_joints, pred_parents, gt_joints, gt_parents):
 
 
 def _or_centre(joints: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # DESIGN: a failed prediction scores the chamfers of one joint at the box centre.
+    # the docs: a failed prediction scores the chamfers of one joint at the box centre.
     if len(joints):
         return joints, parents
     return np.zeros((1, 3)), np.full(1, -1, dtype=np.int64)

@@ -1,4 +1,4 @@
-"""Reading and validating predicted skeletons (DESIGN §Metrics, "Predictions").
+"""Reading and validating predicted skeletons (docs/metrics.md, "Predictions").
 
 Predictions come as a folder of per-asset files named by asset id, or as one
 Parquet file:
@@ -157,7 +157,7 @@ def parse_json_prediction(asset_id: str, source: str, data: bytes) -> Prediction
 
 
 def _parse_rig_prediction(asset_id: str, source: str, data: bytes) -> Prediction:
-    from ..curation.loaders.rignet import parse_rig
+    from ..formats.rignet import parse_rig
 
     if not data.strip():
         return _fail(asset_id, source, "empty_file", "the file is empty")
@@ -176,7 +176,7 @@ def _parse_rig_prediction(asset_id: str, source: str, data: bytes) -> Prediction
 
 
 def _load_asset_prediction(asset_id: str, path: Path, source: str) -> Prediction:
-    from ..curation.loaders import load
+    from ..formats.reading import load
 
     if path.stat().st_size == 0:
         return _fail(asset_id, source, "empty_file", "the file is empty")
@@ -194,7 +194,7 @@ def _load_asset_prediction(asset_id: str, path: Path, source: str) -> Prediction
 
 
 def _suffixes() -> list[str]:
-    from ..curation.loaders import loaders
+    from ..formats.reading import loaders
 
     return sorted({_JSON, _RIG, *loaders()}, key=len, reverse=True)
 

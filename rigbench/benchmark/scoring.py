@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..dataset.reader import split_files
 from ..errors import RigbenchError
 from ..schema import results_schema
 from .metrics import DEFAULT_TAU, METRICS, PROTOCOLS, score_pair
@@ -38,12 +39,11 @@ __all__ = [
     "read_results",
     "results_meta",
     "score_predictions",
-    "split_files",
     "write_results",
 ]
 
 FRAMES = ("normalized", "original")
-# Joint-count bin edges (the paper's density levels, DESIGN §Split).
+# Joint-count bin edges (the paper's density levels, docs/split.md).
 JOINT_BINS = (5, 50, 150)
 PER_TAU = tuple(name for name, spec in METRICS.items() if spec.per_tau)
 _META_KEY = b"rigbench_results"
@@ -51,7 +51,7 @@ _META_KEY = b"rigbench_results"
 
 def joint_bin(n: int, edges: Sequence[int] = JOINT_BINS) -> str:
     """The joint-count bin label of ``n`` joints, as ``rigbench split`` labels strata: "5-49", "50-149", "150+"."""
-    from ..curation.split import bin_labels, joint_bins
+    from ..dataset.bins import bin_labels, joint_bins
 
     return bin_labels(edges)[int(joint_bins(np.array([n]), edges)[0])]
 
@@ -76,20 +76,6 @@ class GroundTruth:
 
     def __len__(self) -> int:
         return len(self.asset_ids)
-
-
-def split_files(root: Path, split: str) -> list[Path]:
-    """The shards of one split of a curated dataset; one-line error naming what is missing."""
-    from ..curation.dataset import open_dataset
-
-    open_dataset(root)  # raises when root is not a complete curated dataset
-    if not (root / "splits" / "index.json").is_file():
-        raise RigbenchError(f"{root}: not split yet (no splits/index.json); run `rigbench split {root}`")
-    # Globbed rather than read from splits/index.json: only this split's shards are wanted.
-    files = sorted((root / "splits").glob(f"{split}-*.parquet"))
-    if not files:
-        raise RigbenchError(f"{root}: no '{split}' split shards (splits/{split}-*.parquet)")
-    return files
 
 
 def read_ground_truth(root: str | Path, split: str = "test", *, columns: Sequence[str] = ()) -> GroundTruth:

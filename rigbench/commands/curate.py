@@ -43,12 +43,12 @@ def curate(
 
     from ..curation.pipeline import CurateConfig
     from ..curation.pipeline import curate as run
-    from ..curation.shards import parse_size
     from ..curation.work import WorkConfig
+    from ..dataset.shards import parse_size
     from ..errors import RigbenchError
 
     if raw is None:
-        from ..sample import sample_dir
+        from ..synth.sample import sample_dir
 
         raw, out = sample_dir(), out or Path("rigbench-sample")
         typer.echo(f"no RAW given: curating the embedded sample {raw} into {out}")

@@ -21,8 +21,8 @@ def export(
 
     Example: rigbench export character.fbx character.glb
     """
-    from ..curation.loaders import load
-    from ..curation.writers import save
+    from ..formats.reading import load
+    from ..formats.writing import save
 
     (asset, *rest) = load(source)
     written = save(asset, target, encoding=encoding)

@@ -25,11 +25,11 @@ def inspect(
 
     Example: rigbench inspect character.fbx --json
     """
-    from ..curation.loaders import load
-    from ..summary import describe, render_tree
+    from ..formats.reading import load
+    from ..formats.summary import describe, render_tree
 
     if file is None:
-        from ..sample import sample_path
+        from ..synth.sample import sample_path
 
         file = sample_path()
     assets = load(file)

@@ -37,10 +37,10 @@ def split(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from ..curation.shards import parse_size
-    from ..curation.split import SplitConfig, parse_amount, parse_bins, parse_by
-    from ..curation.split_io import run_split
+    from ..dataset.shards import parse_size
     from ..errors import SplitError
+    from ..split.assign import SplitConfig, parse_amount, parse_bins, parse_by
+    from ..split.run import run_split
 
     try:
         size = parse_size(shard_size)

@@ -35,7 +35,7 @@ def synth(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from ..curation.synth_write import parse_formats, write_synth
+    from ..synth.write import parse_formats, write_synth
 
     cats = None if categories is None else [c.strip() for c in categories.split(",") if c.strip()]
     keys = parse_formats(formats)

@@ -26,8 +26,8 @@ import hashlib
 
 import numpy as np
 
+from ..formats.reading import asset_id_of
 from ..skeleton import RiggedAsset
-from .loaders import asset_id_of
 from .mesh import TriangleTerms, row_norms, triangle_terms
 
 __all__ = ["content_hash", "descriptor", "fingerprint", "group_id", "group_ids"]

@@ -20,7 +20,7 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .loaders import loaders
+from ..formats.reading import loaders
 
 __all__ = ["Discovery", "Input", "Skipped", "discover", "sniff"]
 

@@ -39,8 +39,8 @@ _START_TIMEOUT = 120.0  # seconds a fresh worker may take to import rigbench and
 # imported here is skipped by multiprocessing and imported on first use.
 _PRELOAD = (
     "rigbench.curation.work", "rigbench.curation.filters", "rigbench.curation.sampling", "rigbench.curation.dedup",
-    "rigbench.curation.categories", "rigbench.curation.loaders.fbx", "rigbench.curation.loaders.gltf",
-    "rigbench.curation.loaders.rignet", "rigbench.curation.loaders.usd", "pxr.Usd", "pxr.UsdSkel",
+    "rigbench.semantics.categories", "rigbench.formats.fbx.read", "rigbench.formats.gltf.read",
+    "rigbench.formats.rignet", "rigbench.formats.usd.read", "pxr.Usd", "pxr.UsdSkel",
 )
 
 

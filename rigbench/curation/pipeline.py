@@ -24,12 +24,12 @@ from typing import Any
 
 import pyarrow as pa
 
+from ..dataset.reader import dataset_lock
+from ..dataset.shards import ShardStream, write_index, write_manifest, write_shards
 from ..errors import RigbenchError
 from ..schema import STATUSES
 from .cache import ResultCache
-from .dataset import dataset_lock
 from .discover import Discovery, Input, discover
-from .shards import ShardStream, write_index, write_manifest, write_shards
 from .work import FileResult, FileTask, WorkConfig
 
 __all__ = ["CurateConfig", "CurateSummary", "curate"]
@@ -102,7 +102,7 @@ def _prepare_out(raw: Path, out: Path) -> None:
 
 def _group_ids(accepted: list[FileResult]) -> dict[str, str]:
     """asset id -> near-duplicate group id: a function of the fingerprint alone, so
-    adding assets never changes an existing asset's group (DESIGN §Split stability)."""
+    adding assets never changes an existing asset's group (docs/split.md stability)."""
     from .dedup import group_ids
 
     return dict(zip((r.asset_id for r in accepted), group_ids([r.fingerprint for r in accepted])))
@@ -331,6 +331,6 @@ def _load_mapping(path: Path | None) -> dict[str, str] | None:
         return None
     if not Path(path).is_file():
         raise RigbenchError(f"{path}: no such category mapping file")
-    from .categories import load_mapping
+    from ..semantics.categories import load_mapping
 
     return load_mapping(path)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .shards import atomic_path
+from ..dataset.shards import atomic_path
 
 __all__ = ["bone_histogram_png", "summarize", "write_report"]
 

@@ -1,4 +1,4 @@
-"""Model input: area-weighted surface samples with normals (DESIGN §Shards).
+"""Model input: area-weighted surface samples with normals (docs/dataset.md).
 
 Deterministic across runs and platforms: numpy's ``Generator(PCG64(seed))``
 draws the same doubles everywhere, and the triangle choice is a

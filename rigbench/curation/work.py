@@ -44,7 +44,7 @@ class WorkConfig:
 
     def key(self) -> str:
         """Hex digest naming this configuration, for the results cache."""
-        from .. import __version__
+        from ..version import __version__
 
         blob = json.dumps({"work": asdict(self), "filters": repr(self.filter_config()),
                            "version": __version__, "cache": CACHE_FORMAT}, sort_keys=True)
@@ -116,14 +116,16 @@ def _load(task: FileTask, config: WorkConfig) -> list:
         # content directly (the loader table dispatches by name).
         path = Path(task.abspath)
         data = path.read_bytes()
-        module = importlib.import_module(f"rigbench.curation.loaders.{task.format}")
+        from ..formats.reading import loader_module
+
+        module = loader_module(task.format)
         try:
             return module.load(path, data, hashlib.sha256(data).hexdigest())
         except RigbenchError:
             raise
         except Exception as err:  # a loader fed a file it was not named for
             raise LoadError(path, f"malformed {task.format} file ({type(err).__name__}: {err})") from err
-    from .loaders import load
+    from ..formats.reading import load
 
     return load(task.abspath)
 
@@ -162,7 +164,7 @@ def process_file(task: FileTask, config: WorkConfig) -> FileResult:
 
 
 def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float) -> FileResult:
-    from .categories import infer_category
+    from ..semantics.categories import infer_category
     from .dedup import fingerprint
     from .filters import filter_asset
     from .mesh import triangle_terms

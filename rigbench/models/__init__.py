@@ -1,4 +1,4 @@
-"""Reference models: shape-conditioned autoregressive skeleton generation (DESIGN §Models).
+"""Reference models: shape-conditioned autoregressive skeleton generation (docs/models.md).
 
 Needs the ``train`` extra (``pip install rigbench[train]``: torch, safetensors).
 Modules: ``config`` (sizes), ``encoder`` (shape tokens), ``density``

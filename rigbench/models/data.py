@@ -26,9 +26,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import torch
 
+from ..dataset.reader import split_files
 from ..errors import RigbenchError
+from ..semantics.labels import label_skeleton
 from ..skeleton import Skeleton
-from ..tokenization.labels import label_skeleton
 from ..tokenization.orders import joint_groups, resolve_taxonomy
 from ..tokenization.tokenizers import Tokenizer
 
@@ -83,13 +84,6 @@ class StreamState:
     unit: int = 0
     row: int = 0
     batch: int = 0  # batches already served from the length-bucketing pool that starts at this row
-
-
-def split_files(root: str | Path, split: str) -> list[Path]:
-    """The shards of ``split``; one-line error naming what is missing."""
-    from ..benchmark.scoring import split_files as _split_files
-
-    return _split_files(Path(root), split)
 
 
 def _xyz_rows(column: pa.ChunkedArray | pa.Array) -> list[np.ndarray]:

@@ -1,6 +1,6 @@
 """The skeleton generator: shape encoder + conditioning + OPT-style decoder.
 
-Sequence layout (DESIGN §Models)::
+Sequence layout (docs/models.md)::
 
     [shape tokens (n_latents), CLS, density] BOS GROUP x y z px py pz ... EOS
      \\________ conditioning prefix ______/ \\______ skeleton tokens ______/

@@ -1,4 +1,4 @@
-"""The learnable density interval (DESIGN §Models).
+"""The learnable density interval (docs/models.md).
 
 K bins over the bone count n with fixed outer edges e_0, e_K and learnable
 cutpoints c_1 < ... < c_{K-1}. Monotonicity is built in: the K bin widths

@@ -13,7 +13,7 @@ the query. Two heads predict the class: the humanoid classes for category
 ``humanoid`` and the tetrapod classes for every other category, as in
 ``manifests/taxonomy.json``.
 
-``LearnedLabeler`` implements ``rigbench.tokenization.labels.Labeler``;
+``LearnedLabeler`` implements ``rigbench.semantics.labels.Labeler``;
 ``train_labeler`` fits one on ``Sample`` s (``synth_samples``: generator
 labels; ``rule_samples``: rule-labelled real skeletons, read from curated
 datasets by ``dataset_samples`` or from rigged files by ``folder_samples``;
@@ -37,9 +37,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from ..curation.categories import CATEGORIES
 from ..errors import RigbenchError
 from ..resources import taxonomy
+from ..semantics.categories import CATEGORIES
 from ..skeleton import Skeleton
 
 __all__ = ["LabelerConfig", "LearnedLabeler", "Sample", "dataset_samples", "features", "folder_samples",
@@ -217,7 +217,7 @@ class LearnedLabeler:
     @torch.no_grad()
     def label(self, skeleton: Skeleton, category: str | None = None) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """(J class names, J group names); ``category`` None: ``infer_category`` picks it."""
-        from ..curation.categories import infer_category
+        from ..semantics.categories import infer_category
 
         if category is None:
             category = infer_category(skeleton)[0]
@@ -236,7 +236,7 @@ class LearnedLabeler:
 # -- data ---------------------------------------------------------------------
 def synth_samples(n: int, seed: int, categories: Sequence[str] | None = None) -> list[Sample]:
     """``n`` procedural skeletons with their generator labels (``synth.generate(..., mesh=False)``)."""
-    from ..curation.synth import generate
+    from ..synth.assets import generate
 
     return [Sample(s.asset.skeleton, s.asset.category, tuple(s.asset.skeleton.labels))
             for s in generate(n, seed, categories, mesh=False)]
@@ -244,14 +244,14 @@ def synth_samples(n: int, seed: int, categories: Sequence[str] | None = None) ->
 
 def rule_samples(skeletons: Iterable[tuple[Skeleton, str | None]]) -> list[Sample]:
     """Real (skeleton, category) pairs labelled by the names-and-topology ``RuleLabeler``."""
-    from ..tokenization.labels import RuleLabeler
+    from ..semantics.labels import RuleLabeler
 
     rule = RuleLabeler()
     return [_rule_sample(rule, sk, cat) for sk, cat in skeletons]
 
 
 def _rule_sample(rule, skeleton: Skeleton, category: str | None) -> Sample:
-    from ..curation.categories import infer_category
+    from ..semantics.categories import infer_category
 
     category = category or infer_category(skeleton)[0]
     return Sample(skeleton, category, rule.label(skeleton, category)[0])
@@ -266,9 +266,9 @@ def dataset_samples(outs: Iterable[str | Path]) -> tuple[list[Sample], list[str]
     category, rule labeler refusal). A missing or half-written dataset is
     a one-line ``RigbenchError`` naming it, before anything is read.
     """
-    from ..curation.dataset import open_dataset
+    from ..dataset.reader import open_dataset
+    from ..semantics.labels import RuleLabeler
     from ..tokenization.dataset_ops import read_skeletons
-    from ..tokenization.labels import RuleLabeler
 
     datasets = [open_dataset(out) for out in outs]  # every folder checked before any training data is read
     rule = RuleLabeler()
@@ -297,7 +297,7 @@ def folder_samples(folder: str | Path, min_joints: int = 5) -> list[Sample]:
     skipped. Categories are inferred from the skeletons (raw files carry none).
     """
     from ..curation.discover import discover
-    from ..curation.loaders import load
+    from ..formats.reading import load
 
     pairs: list[tuple[Skeleton, str | None]] = []
     for inp in discover(folder).inputs:

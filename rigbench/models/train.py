@@ -35,9 +35,9 @@ from pathlib import Path
 
 import torch
 
-from .. import __version__
 from ..errors import RigbenchError
 from ..tokenization import get_tokenizer
+from ..version import __version__
 from .config import ModelConfig, get_config
 from .data import Augment, ShardStream, StreamState, split_files
 from .decoder import SkeletonModel

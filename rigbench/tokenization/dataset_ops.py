@@ -34,11 +34,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..curation.dataset import Dataset, dataset_lock, open_dataset
+from ..dataset.reader import Dataset, dataset_lock, open_dataset
 from ..errors import RigbenchError
 from ..schema import SHARD_SCHEMA, SPLIT_SCHEMA
+from ..semantics.labels import Labeler, RuleLabeler
 from ..skeleton import Skeleton
-from .labels import Labeler, RuleLabeler
 
 __all__ = ["LabelSummary", "label_dataset", "label_file", "read_skeletons", "row_skeleton"]
 
@@ -106,11 +106,11 @@ def _open(root: Path, index_dir: str | None, journal: dict[str, Any]) -> Dataset
 
 def _writer_options(index_dir: str | None) -> tuple[dict[str, Any], Any, pa.Schema]:
     # The same fixed options as the writer that made the shards: identical bytes for identical rows.
-    from ..curation.shards import SHARD_DICTIONARY_COLUMNS, WRITER_OPTIONS
+    from ..dataset.shards import SHARD_DICTIONARY_COLUMNS, WRITER_OPTIONS
 
     if index_dir is None:
         return dict(WRITER_OPTIONS), SHARD_DICTIONARY_COLUMNS, SHARD_SCHEMA
-    from ..curation.split_io import SPLIT_WRITER_OPTIONS
+    from ..split.run import SPLIT_WRITER_OPTIONS
 
     opts = dict(SPLIT_WRITER_OPTIONS)
     return opts, opts.pop("use_dictionary"), SPLIT_SCHEMA
@@ -130,7 +130,7 @@ def _relabel(table: pa.Table, label_of: Callable[[dict[str, Any]], tuple[list[st
 
 
 def _write_temp(path: Path, table: pa.Table, opts: dict[str, Any], dictionary: Any) -> Path:
-    from ..curation.shards import ROW_GROUP_ROWS
+    from ..dataset.shards import ROW_GROUP_ROWS
 
     tmp = path.with_name(f".{path.name}.{os.getpid()}.label.tmp")
     writer = pq.ParquetWriter(str(tmp), table.schema, use_dictionary=dictionary, **opts)
@@ -251,8 +251,8 @@ def label_file(path: str | Path, category: str | None = None, labeler: Labeler |
     ``category`` None: the asset's own category, else ``infer_category``.
     Each joint: index, name, parent, class, group.
     """
-    from ..curation.categories import infer_category
-    from ..curation.loaders import load
+    from ..formats.reading import load
+    from ..semantics.categories import infer_category
 
     labeler = labeler or RuleLabeler()
     out = []

@@ -15,7 +15,7 @@ Orderings (all deterministic, ties broken by joint index):
 
 - within a group the joints form a forest (a joint whose parent is in
   another group starts a *component*: it is the joint adjacent to the rest of
-  the skeleton, which is how DESIGN's "group root" generalises to several
+  the skeleton, which is how the docs' "group root" generalises to several
   strands of hair or cloth); the skeleton root is always in the main group
   and always starts it;
 - component roots, and the children of every joint, are visited in (z, y, x)
@@ -80,7 +80,7 @@ def joint_groups(
 
     labels: (J,) class or group names, or None (every joint in main).
     Returns ((J,) int64 group indices into ``taxonomy_groups(name)``, name).
-    The root (joint 0) is forced into main (DESIGN: the main group's DFS
+    The root (joint 0) is forced into main (the docs: the main group's DFS
     starts at the skeleton root). Raises ``TokenizationError`` for a label
     the taxonomy does not know, or a label count that is not J.
     """

@@ -32,13 +32,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..curation.dataset import Dataset, dataset_lock, open_dataset
-from ..curation.shards import WRITER_OPTIONS, file_entry
-from ..curation.split_io import swap_in
+from ..dataset.reader import Dataset, dataset_lock, open_dataset
+from ..dataset.shards import WRITER_OPTIONS, file_entry, swap_in
 from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
 from ..schema import SCHEMA_VERSION, TOKEN_SCHEMA
+from ..semantics.labels import RuleLabeler
 from .dataset_ops import read_skeletons
-from .labels import RuleLabeler
 from .tokenizers import SCHEMES, Tokenizer, get_tokenizer
 
 __all__ = ["SchemeStats", "TokenizeSummary", "parse_schemes", "tokenize_dataset"]
@@ -159,7 +158,7 @@ class _Writer:
 
 def _finish(root: Path, source: Path, tok: Tokenizer, stats: SchemeStats, writer: _Writer,
             summary: TokenizeSummary) -> Path:
-    from .. import __version__
+    from ..version import __version__
 
     writer.flush()
     index = {"schema_version": SCHEMA_VERSION, "kind": "tokens", "created_by": f"rigbench {__version__}",

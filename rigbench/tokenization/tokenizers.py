@@ -1,4 +1,4 @@
-"""Skeleton tokenizers: the paper's semantic scheme and the baselines (DESIGN §Tokenization).
+"""Skeleton tokenizers: the paper's semantic scheme and the baselines (docs/tokenization.md).
 
 Every scheme has one interface::
 
@@ -241,7 +241,7 @@ class JointPairTokenizer(Tokenizer):
         parents = resolve_parents(t[:, :3], t[:, 3:], self.bins, warnings)
         return finalize(t[:, :3], parents, self.bins, warnings, segments, groups)
 
-    # -- main-bone prefix (DESIGN: models continue from animator-made main bones)
+    # -- main-bone prefix (the docs: models continue from animator-made main bones)
     def encode_prefix(
         self, skeleton: Skeleton, labels: Sequence[str] | None = None, category: str | None = None
     ) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Metric core: hand-computed tiny skeletons, and a plain reference on random pairs.
 
-The reference (``ref_*``) is written from DESIGN §Metrics with Python loops and
+The reference (``ref_*``) is written from docs/metrics.md with Python loops and
 shares no code with ``rigbench.benchmark``; only the Hungarian assignment is
 delegated to scipy, and that in turn is checked against brute force.
 """
@@ -14,17 +14,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from rigbench.benchmark import (
-    METRICS,
-    accuracy,
-    cd_b2b,
-    cd_j2b,
-    cd_j2j,
-    f1,
-    precision,
-    recall,
-    score_pair,
-)
+from rigbench.benchmark import METRICS, accuracy, cd_b2b, cd_j2b, cd_j2j, f1, precision, recall, score_pair
 from rigbench.errors import InvalidSkeletonError, NonFiniteError
 
 # ------------------------------------------------------------------ reference
@@ -35,7 +25,7 @@ def ref_dist(a, b) -> float:
 
 
 def ref_bone_points(joints, parents) -> list[list[float]]:
-    """S(B) of protocol rignet, straight from DESIGN: n = round(len / 0.005), p + (c-p) i / n."""
+    """S(B) of protocol rignet, straight from the docs: n = round(len / 0.005), p + (c-p) i / n."""
     pts = []
     on_bone = set()
     for c, p in enumerate(parents):

@@ -121,7 +121,7 @@ def test_folder_with_every_kind_of_entry(tmp_path: Path):
 
 def test_loadable_rigged_file_is_a_prediction(tmp_path: Path):
     from rigbench import load
-    from rigbench.sample import sample_path
+    from rigbench.synth.sample import sample_path
 
     obj = sample_path(tmp_path / "cache")
     d = tmp_path / "preds"

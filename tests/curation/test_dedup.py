@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 
 from rigbench.curation.dedup import content_hash, descriptor, fingerprint, group_ids
-from rigbench.curation.loaders import asset_id_of
+from rigbench.formats.reading import asset_id_of
 from rigbench.skeleton import RiggedAsset, Skeleton, SkinWeights
 from tests.curation.test_filters import figure
 

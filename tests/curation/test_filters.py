@@ -7,7 +7,7 @@ import pytest
 
 import rigbench
 from rigbench.curation.filters import FilterConfig, filter_asset, run_filters
-from rigbench.curation.filters_checks import (
+from rigbench.curation.filters.checks import (
     check_finite,
     check_hierarchy,
     check_joint_count,

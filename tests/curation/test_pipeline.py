@@ -13,9 +13,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from rigbench.cli import main
-from rigbench.curation.dataset import open_dataset
 from rigbench.curation.pipeline import CurateConfig, curate
 from rigbench.curation.work import WorkConfig
+from rigbench.dataset.reader import open_dataset
 from rigbench.errors import RigbenchError
 from rigbench.schema import MANIFEST_SCHEMA, SHARD_SCHEMA
 from tests.conftest import CORPUS

@@ -10,8 +10,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from rigbench.curation.sampling import sample_surface
-from rigbench.curation.synth import synthesize
 from rigbench.schema import SPLIT_SCHEMA
+from rigbench.synth.assets import synthesize
 
 
 def _row(asset, split: str, n_points: int) -> dict:

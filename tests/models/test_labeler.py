@@ -6,7 +6,6 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("safetensors")
 
-from rigbench.curation.synth import synthesize  # noqa: E402
 from rigbench.errors import RigbenchError  # noqa: E402
 from rigbench.models.labeler import (  # noqa: E402
     MAX_SPD,
@@ -21,6 +20,7 @@ from rigbench.models.labeler import (  # noqa: E402
 )
 from rigbench.resources import taxonomy  # noqa: E402
 from rigbench.skeleton import Skeleton  # noqa: E402
+from rigbench.synth.assets import synthesize  # noqa: E402
 
 # root(0) -> 1 -> 2, root -> 3 -> 4
 PARENTS = np.array([-1, 0, 1, 0, 3], dtype=np.int32)

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from rigbench.curation.pipeline import CurateConfig, curate
-from rigbench.curation.split import SplitConfig, parse_amount
-from rigbench.curation.split_io import run_split
-from rigbench.curation.synth_write import write_synth
+from rigbench.split.assign import SplitConfig, parse_amount
+from rigbench.split.run import run_split
+from rigbench.synth.write import write_synth
 
 
 def build(root: Path) -> Path:

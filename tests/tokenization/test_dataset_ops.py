@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from rigbench.cli import main
-from rigbench.curation.dataset import open_dataset
+from rigbench.dataset.reader import open_dataset
 from rigbench.errors import RigbenchError
 from rigbench.resources import taxonomy
 from rigbench.schema import SHARD_SCHEMA, SPLIT_SCHEMA

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from rigbench.cli import main
-from rigbench.curation.dataset import open_dataset
+from rigbench.dataset.reader import open_dataset
 from rigbench.tokenization.dataset_ops import row_skeleton
 
 # A model this small trains in a second or two: the tests check the plumbing, not the accuracy.
@@ -58,7 +58,7 @@ def _bytes(folder):
 
 def test_label_dataset_with_model_writes_the_learned_labels(fresh_out, run, capsys):
     from rigbench.models.labeler import load_labeler
-    from rigbench.tokenization.labels import RuleLabeler
+    from rigbench.semantics.labels import RuleLabeler
 
     assert main(["label", str(fresh_out), "--model", str(run)]) == 0
     line = capsys.readouterr().out.strip()
@@ -87,7 +87,7 @@ def test_label_json_names_the_labeler(fresh_out, run, capsys):
 
 
 def test_label_file_with_model(built, run, capsys):
-    from rigbench.curation.loaders import load
+    from rigbench.formats.reading import load
     from rigbench.models.labeler import load_labeler
 
     glb = sorted((built / "raw").glob("humanoid_*.glb"))[0]
@@ -167,7 +167,7 @@ def test_without_torch_the_model_options_say_what_to_install(fresh_out, monkeypa
 
 def test_train_labeler_end_to_end(built, tmp_path, capsys):
     _torch()
-    from rigbench.curation.loaders import load
+    from rigbench.formats.reading import load
     from rigbench.models.labeler import load_labeler, synth_samples
 
     pristine = _bytes(built / "out")
@@ -210,7 +210,7 @@ def test_train_labeler_refuses_bad_input_before_training(tmp_path, capsys):
 def test_dataset_samples_rule_label_each_row_with_its_category(built):
     _torch()
     from rigbench.models.labeler import dataset_samples
-    from rigbench.tokenization.labels import RuleLabeler
+    from rigbench.semantics.labels import RuleLabeler
 
     samples, skipped = dataset_samples([built / "out"])
     rows = list(open_dataset(built / "out").rows())

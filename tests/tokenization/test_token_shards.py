@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from rigbench.cli import main
-from rigbench.curation.dataset import open_dataset
+from rigbench.dataset.reader import open_dataset
 from rigbench.errors import RigbenchError, TokenizationError
 from rigbench.schema import TOKEN_SCHEMA
 from rigbench.tokenization import SCHEMES, get_tokenizer

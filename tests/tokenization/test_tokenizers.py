@@ -313,7 +313,7 @@ def test_garbage_decodes_to_a_tree_or_a_typed_error(scheme, ids, whole):
 
 
 def test_roundtrip_on_synth_skeletons():
-    synth = pytest.importorskip("rigbench.curation.synth")
+    synth = pytest.importorskip("rigbench.synth.assets")
     checked = 0
     for item in synth.generate(40, seed=3):
         asset = item.asset.normalized()

@@ -1,0 +1,95 @@
+"""FBX mesh and skin-cluster arrays, pure numpy over ``FbxNode`` records.
+
+A mesh is ``Vertices`` (x, y, z, x, y, z, ...) and ``PolygonVertexIndex``
+(corner vertex indices; a negative value ``~i`` is vertex ``i`` closing its
+polygon). A skin cluster holds ``Indexes``/``Weights`` (the vertices it
+moves and by how much) and its bind matrices ``TransformLink`` (the bone's
+world matrix at bind time) and ``Transform`` (bone-bind^-1 * mesh-bind).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import CorruptFileError, NonFiniteError
+from .nodes import FbxNode
+from .transform import matrix_from_fbx
+
+__all__ = ["cluster_arrays", "mesh_arrays", "triangulate"]
+
+
+def triangulate(pvi: np.ndarray, n_vertices: int, what: str = "mesh") -> np.ndarray:
+    """Fan-triangulate FBX polygons.
+
+    pvi: (C,) int PolygonVertexIndex; n_vertices: number of control points.
+    Returns (F, 3) int32, one triangle per polygon corner after the second.
+    An unterminated last polygon is closed; polygons with fewer than three
+    corners give no triangle. Raises ``CorruptFileError`` for indices out of
+    range.
+    """
+    pvi = np.asarray(pvi, dtype=np.int64)
+    if len(pvi) == 0:
+        return np.zeros((0, 3), np.int32)
+    ends = pvi < 0
+    idx = np.where(ends, ~pvi, pvi)
+    if idx.max() >= n_vertices:
+        k = int(np.argmax(idx >= n_vertices))
+        raise CorruptFileError(
+            None, f"{what}: polygon corner {k} indexes vertex {int(idx[k])}, only {n_vertices} vertices")
+    ends[-1] = True
+    # Polygon of each corner, the position where it starts, and how far
+    # into it the corner is; corners 2.. of a polygon close a fan triangle.
+    poly = np.concatenate(([0], np.cumsum(ends[:-1])))
+    starts = np.concatenate(([0], np.flatnonzero(ends[:-1]) + 1))
+    first = starts[poly]
+    k = np.flatnonzero(np.arange(len(idx)) - first >= 2)
+    tris = np.stack([idx[first[k]], idx[k - 1], idx[k]], axis=1)
+    return tris.astype(np.int32)
+
+
+def mesh_arrays(node: FbxNode, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """(V, 3) float64 control points and (F, 3) int32 triangles of a mesh record."""
+    verts = node.child_array("Vertices")
+    if verts is None:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
+    if verts.size % 3:
+        raise CorruptFileError(None, f"{what}: {verts.size} vertex coordinates, not a multiple of 3")
+    verts = verts.reshape(-1, 3)
+    if not np.isfinite(verts).all():
+        raise NonFiniteError(None, f"{what}: non-finite vertex coordinates")
+    pvi = node.child_array("PolygonVertexIndex", np.int64)
+    faces = triangulate(pvi if pvi is not None else np.zeros(0, np.int64), len(verts), what)
+    return verts, faces
+
+
+def _matrix(node: FbxNode, name: str, what: str) -> np.ndarray | None:
+    values = node.child_array(name)
+    if values is None:
+        return None
+    if values.size != 16:
+        raise CorruptFileError(None, f"{what}: {name} has {values.size} values, expected 16")
+    if not np.isfinite(values).all():
+        raise NonFiniteError(None, f"{what}: {name} matrix has non-finite values")
+    return matrix_from_fbx(values)
+
+
+def cluster_arrays(node: FbxNode, n_vertices: int, what: str = "cluster"
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Vertex indices (N,) int64, weights (N,) float64, TransformLink, Transform.
+
+    The matrices are (4, 4) or None when the cluster has none. Raises
+    ``CorruptFileError`` when indices and weights disagree in length or
+    index past ``n_vertices``, ``NonFiniteError`` for NaN weights/matrices.
+    """
+    idx = node.child_array("Indexes", np.int64)
+    w = node.child_array("Weights")
+    idx = np.zeros(0, np.int64) if idx is None else idx
+    w = np.zeros(0) if w is None else w
+    if len(idx) != len(w):
+        raise CorruptFileError(None, f"{what}: {len(idx)} indexes but {len(w)} weights")
+    if len(idx) and (idx.min() < 0 or idx.max() >= n_vertices):
+        bad = int(idx.max() if idx.max() >= n_vertices else idx.min())
+        raise CorruptFileError(None, f"{what}: weights vertex {bad}, mesh has {n_vertices} vertices")
+    if not np.isfinite(w).all():
+        raise NonFiniteError(None, f"{what}: non-finite skin weights")
+    return idx, w, _matrix(node, "TransformLink", what), _matrix(node, "Transform", what)

@@ -1,0 +1,152 @@
+"""glTF mesh primitives: positions, triangles and skin influences of one mesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import CorruptFileError, NonFiniteError, UnsupportedFeatureError
+from .container import Document
+
+__all__ = ["MeshData", "read_mesh", "triangles"]
+
+_MODE_NAMES = {0: "points", 1: "lines", 2: "line loop", 3: "line strip"}
+
+
+@dataclass
+class MeshData:
+    """One mesh's triangles in its POSITION frame.
+
+    positions: (V, 3) float64; faces: (F, 3) int64 into positions;
+    joints: (V, K) int64 skin-local joint indices; weights: (V, K) float32
+    (K = 0 when the mesh has no JOINTS_0/WEIGHTS_0).
+    """
+
+    positions: np.ndarray
+    faces: np.ndarray
+    joints: np.ndarray
+    weights: np.ndarray
+
+
+def triangles(indices: np.ndarray, mode: int) -> np.ndarray:
+    """(F, 3) triangles from an index list of a triangle list (4), strip (5) or fan (6)."""
+    indices = np.asarray(indices, np.int64)
+    if mode == 4:
+        return indices[: len(indices) // 3 * 3].reshape(-1, 3)
+    n = len(indices) - 2
+    if n <= 0:
+        return np.zeros((0, 3), np.int64)
+    i = np.arange(n)
+    if mode == 5:
+        # Every other strip triangle is flipped to keep one winding.
+        odd = (i % 2).astype(bool)
+        a, b, c = indices[i], indices[i + 1], indices[i + 2]
+        return np.stack([a, np.where(odd, c, b), np.where(odd, b, c)], axis=1)
+    return np.stack([np.full(n, indices[0]), indices[i + 1], indices[i + 2]], axis=1)
+
+
+def _weights(doc: Document, index: object, where: str, warnings: list[str]) -> np.ndarray:
+    w = doc.accessor(index)
+    if w.dtype.kind in "iu":
+        # WEIGHTS_n must be float or normalized; an integer accessor without
+        # the flag is still meant as fractions of the type's maximum.
+        warnings.append(f"{where} weights are integers without 'normalized': treated as normalized")
+        w = w.astype(np.float32) / np.float32(np.iinfo(w.dtype).max)
+    return w.astype(np.float32)
+
+
+def _influences(doc: Document, attrs: dict, n: int, where: str,
+                warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    joints, weights = [], []
+    for set_index in range(8):
+        j_key, w_key = f"JOINTS_{set_index}", f"WEIGHTS_{set_index}"
+        if j_key not in attrs and w_key not in attrs:
+            break
+        if j_key not in attrs or w_key not in attrs:
+            raise CorruptFileError(None, f"{where} has {j_key if j_key in attrs else w_key} without its pair")
+        j = doc.accessor(attrs[j_key])
+        w = _weights(doc, attrs[w_key], where, warnings)
+        if j.dtype.kind not in "iu":
+            raise CorruptFileError(None, f"{where} {j_key} is {j.dtype}, not unsigned integers")
+        if j.shape != (n, 4) or w.shape != (n, 4):
+            raise CorruptFileError(
+                None, f"{where} {j_key}/{w_key} shapes {j.shape}/{w.shape} do not match {n} vertices"
+            )
+        joints.append(j.astype(np.int64))
+        weights.append(w)
+    if not joints:
+        return np.zeros((n, 0), np.int64), np.zeros((n, 0), np.float32)
+    return np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
+
+
+def _check_draco(doc: Document, prim: dict, where: str) -> None:
+    """Refuse a Draco primitive whose plain accessors carry no data (they would read as zeros)."""
+    if "KHR_draco_mesh_compression" not in (prim.get("extensions") or {}):
+        return
+    for index in [*prim.get("attributes", {}).values(), prim.get("indices")]:
+        if index is None:
+            continue
+        acc = doc.item("accessors", index)
+        if "bufferView" not in acc and "sparse" not in acc:
+            raise UnsupportedFeatureError(
+                None, f"{where} is KHR_draco_mesh_compression-compressed and no decoder is installed"
+            )
+
+
+def read_mesh(doc: Document, mesh_index: int, warnings: list[str]) -> MeshData:
+    """All triangle primitives of mesh ``mesh_index`` merged; other modes skipped with a warning."""
+    mesh = doc.item("meshes", mesh_index)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    prims = mesh.get("primitives", [])
+    if not isinstance(prims, list):
+        raise CorruptFileError(None, f"meshes[{mesh_index}].primitives is not a list")
+    for p, prim in enumerate(prims):
+        where = f"meshes[{mesh_index}].primitives[{p}]"
+        if not isinstance(prim, dict) or not isinstance(prim.get("attributes"), dict):
+            raise CorruptFileError(None, f"{where} has no attributes object")
+        mode = prim.get("mode", 4)
+        if not isinstance(mode, int) or isinstance(mode, bool) or mode not in (4, 5, 6):
+            kind = _MODE_NAMES.get(mode, f"mode {mode!r}") if isinstance(mode, int) else f"mode {mode!r}"
+            warnings.append(f"{where}: {kind} primitive skipped")
+            continue
+        _check_draco(doc, prim, where)
+        attrs = prim["attributes"]
+        if "POSITION" not in attrs:
+            warnings.append(f"{where}: no POSITION, skipped")
+            continue
+        pos = doc.accessor(attrs["POSITION"])
+        if pos.shape[1:] != (3,) or pos.dtype.kind not in "fiu":
+            raise CorruptFileError(None, f"{where} POSITION has shape {pos.shape[1:]}, not VEC3")
+        if pos.dtype.kind == "f" and not np.isfinite(pos).all():
+            k = int(np.flatnonzero(~np.isfinite(pos).all(1))[0])
+            raise NonFiniteError(None, f"{where} POSITION {k} is {pos[k].tolist()}")
+        n = len(pos)
+        if "indices" in prim:
+            idx = doc.accessor(prim["indices"])
+            if idx.shape[1:] != (1,) or idx.dtype.kind != "u":
+                raise CorruptFileError(None, f"{where} indices are not unsigned integer scalars")
+            idx = idx[:, 0].astype(np.int64)
+            if len(idx) and idx.max() >= n:
+                raise CorruptFileError(None, f"{where} index {int(idx.max())} >= vertex count {n}")
+        else:
+            idx = np.arange(n, dtype=np.int64)
+        j, w = _influences(doc, attrs, n, where, warnings)
+        parts.append((pos.astype(np.float64), triangles(idx, mode), j, w))
+    if not parts:
+        z = np.zeros((0, 3))
+        return MeshData(z, z.astype(np.int64), np.zeros((0, 0), np.int64), np.zeros((0, 0), np.float32))
+    k = max(part[2].shape[1] for part in parts)
+    offsets = np.cumsum([0] + [len(part[0]) for part in parts[:-1]])
+    if any(part[2].shape[1] == 0 for part in parts) and k:
+        warnings.append(f"meshes[{mesh_index}]: some primitives have no JOINTS_0/WEIGHTS_0")
+
+    def pad(a: np.ndarray) -> np.ndarray:
+        return np.pad(a, ((0, 0), (0, k - a.shape[1])))
+
+    return MeshData(
+        positions=np.concatenate([part[0] for part in parts]),
+        faces=np.concatenate([part[1] + o for part, o in zip(parts, offsets)]),
+        joints=np.concatenate([pad(part[2]) for part in parts]),
+        weights=np.concatenate([pad(part[3]) for part in parts]),
+    )

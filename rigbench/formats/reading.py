@@ -1,0 +1,102 @@
+"""The loader table: one loader per format, registered by extension.
+
+Each format module exposes ``load(path: Path, data: bytes, asset_id: str)
+-> list[RiggedAsset]`` and is imported only when a file of its format is
+loaded, so that ``import rigbench`` never pulls in pxr or pygltflib.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+from pathlib import Path
+
+from ..constants import TOL
+from ..errors import CorruptFileError, LoadError, RigbenchError, UnsupportedFormatError
+from ..skeleton import RiggedAsset
+
+__all__ = ["asset_id_of", "load", "loader_module", "loaders"]
+
+# suffix -> (format name, module). Compound suffixes are matched first.
+_TABLE: dict[str, tuple[str, str]] = {
+    "_rig.txt": ("rignet", "rignet"),
+    ".obj": ("rignet", "rignet"),
+    ".glb": ("gltf", "gltf.read"),
+    ".gltf": ("gltf", "gltf.read"),
+    ".vrm": ("gltf", "gltf.read"),
+    ".fbx": ("fbx", "fbx.read"),
+    ".usd": ("usd", "usd.read"),
+    ".usda": ("usd", "usd.read"),
+    ".usdc": ("usd", "usd.read"),
+    ".usdz": ("usd", "usd.read"),
+}
+_FORMATS = {fmt: module for fmt, module in _TABLE.values()}
+
+
+def loaders() -> dict[str, str]:
+    """Supported suffixes -> format name."""
+    return {suffix: fmt for suffix, (fmt, _) in _TABLE.items()}
+
+
+def loader_module(fmt: str):
+    """The module that reads format ``fmt`` (imported on first use)."""
+    return importlib.import_module(f"{__package__}.{_FORMATS[fmt]}")
+
+
+def _entry(path: Path) -> tuple[str, str]:
+    name = path.name.lower()
+    for suffix in sorted(_TABLE, key=len, reverse=True):
+        if name.endswith(suffix):
+            return _TABLE[suffix]
+    supported = ", ".join(sorted(_TABLE))
+    raise UnsupportedFormatError(path, f"unsupported file type {path.suffix!r} (supported: {supported})")
+
+
+def asset_id_of(data: bytes) -> str:
+    """sha256 hex of the file bytes: the asset's identity everywhere in rigbench."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def load(path: str | Path, *, source: str | None = None) -> list[RiggedAsset]:
+    """Load every rigged asset in ``path``.
+
+    Returns a list of ``RiggedAsset`` in the canonical frame (Y up, metres,
+    world-space bind pose). ``source`` overrides the recorded source path
+    (datasets record it relative to the raw root). Raises a ``LoadError``
+    subclass naming the file and the reason for anything that is not a
+    readable rigged asset; no other exception escapes for bad input.
+    """
+    path = Path(path)
+    fmt, module_name = _entry(path)
+    if not path.is_file():
+        raise LoadError(path, "no such file" if not path.exists() else "not a regular file")
+    try:
+        size = path.stat().st_size
+        if size > TOL.max_file_bytes:
+            raise LoadError(path, f"file is {size} bytes, over the {TOL.max_file_bytes}-byte limit")
+        data = path.read_bytes()
+    except OSError as err:
+        raise LoadError(path, f"cannot read: {err.strerror or err}") from err
+    if not data:
+        raise CorruptFileError(path, "empty file")
+    try:
+        module = importlib.import_module(f"{__package__}.{module_name}")
+        assets = module.load(path, data, asset_id_of(data))
+    except ImportError as err:
+        # A format library missing from this environment (usd-core, pygltflib).
+        raise LoadError(path, f"the {fmt} loader cannot run here: {err}") from err
+    except LoadError as err:
+        if err.path is None:  # raised by a pure helper that did not know the file
+            raise type(err)(path, err.reason) from err
+        raise
+    except RigbenchError as err:
+        raise LoadError(path, str(err)) from err
+    except (ValueError, KeyError, IndexError, TypeError, AttributeError, OverflowError,
+            MemoryError, RecursionError, UnicodeError, ZeroDivisionError) as err:
+        # A loader bug or a malformed file that slipped past the loader's own
+        # checks: still one line naming the file, never a traceback.
+        raise CorruptFileError(path, f"malformed {fmt} file ({type(err).__name__}: {err})") from err
+    if source is not None:
+        assets = [dataclasses.replace(a, source=source) for a in assets]
+    return assets

@@ -1,0 +1,1 @@
+"""USD (usda, usdc, usdz) through ``pxr.UsdSkel``: reader (``read``, ``rig``) and writer (``write``)."""

@@ -1,0 +1,430 @@
+"""Split assignment: stratified, group-aware, deterministic and stable.
+
+Pure logic over arrays; reading the dataset and writing split files is
+``split_io.py``. The rules (docs/split.md):
+
+* **Strata** are the product of the ``by`` keys (default category x
+  joint-count bin, bins ``[5,50), [50,150), [150,inf)``); without
+  ``stratify`` there is one stratum, ``all``.
+* **Quotas**: the global test (and val) count is fixed first (a fraction is
+  rounded half up, and never below 1); it is apportioned over strata by
+  largest remainder (integer arithmetic, ties by stratum name), so the
+  per-stratum quotas add up exactly.
+* **Groups**: a near-duplicate group is placed whole. A group whose members
+  fall in several strata lives in its *home* stratum: the one most of its
+  members are in (ties: the smallest name).
+* **Inside a stratum** groups are sorted by joint count (the group's lower
+  median) and cut into ``quota`` consecutive cells of about ``n / quota``
+  assets; each cell tops the running count up to its cumulative target,
+  taking its groups in the order of a seeded hash of the group id. This is
+  implicit stratification on joint count: train and test share the
+  joint-count distribution inside every bin, not just the bin masses.
+  Without ``stratify`` every group has the same key, so the cells simply
+  follow the hash order: a seeded, group-aware random split.
+* **Large groups**: multi-asset groups get their proportional share of the
+  quota and are drawn among themselves (per group, so every asset has the
+  same chance of test whatever its group's size); singletons then fill
+  around them so the joint-count balance holds (see ``_fill``). A stratum's
+  quota is never exceeded: a group larger than the remaining quota is
+  skipped and stays for the next split (val, then train). A final sweep in
+  hash order fills what is left; any shortfall (only possible when every
+  remaining group is too large) is reported as drift.
+* **Small strata**: a stratum whose ideal share of the smallest requested
+  split is below one asset is pooled with the other small strata of its
+  category (``humanoid/*``); a pool still that small joins the global pool
+  ``*``. Pools get quotas like any stratum, so no category is shut out of
+  test and the global counts stay exact; the report lists every pooling.
+* **Stability**: assets of a previous split keep their split. A new asset
+  whose group already has placed members joins them (when those members
+  disagree, the split most of them are in, ties towards train; the group is
+  reported as a conflict). Only groups with no placed member are assigned,
+  against the stratum's quota minus what it already holds (never negative),
+  so growth never moves an asset and the drift from the quotas is reported.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from itertools import pairwise
+
+import numpy as np
+
+from ..dataset.bins import bin_labels, joint_bins
+from ..errors import SplitError
+
+__all__ = [
+    "BY_KEYS",
+    "SPLITS",
+    "Amount",
+    "SplitConfig",
+    "SplitResult",
+    "apportion",
+    "assign_splits",
+    "bin_labels",
+    "group_hash",
+    "joint_bins",
+    "parse_amount",
+    "parse_bins",
+    "parse_by",
+]
+
+SPLITS = ("train", "val", "test")
+BY_KEYS = ("category", "bin", "format")
+POOL = "*"
+
+
+@dataclass(frozen=True)
+class Amount:
+    """A split size: a fraction of the dataset in (0, 1) or a whole count."""
+
+    fraction: float | None = None
+    count: int | None = None
+
+    def resolve(self, n_assets: int) -> int:
+        """Assets this amount asks for out of ``n_assets`` (a fraction gives at least 1)."""
+        if self.count is not None:
+            return self.count
+        assert self.fraction is not None
+        return max(1, math.floor(self.fraction * n_assets + 0.5))
+
+    def __str__(self) -> str:
+        return str(self.count) if self.count is not None else f"{self.fraction:g}"
+
+
+def parse_amount(text: str, flag: str, *, allow_zero: bool = False) -> Amount:
+    """``"0.1"`` -> fraction, ``"200"`` -> count; anything else raises ``SplitError``."""
+    s = str(text).strip()
+    if re.fullmatch(r"\+?\d+", s):
+        count = int(s)
+        if count == 0 and not allow_zero:
+            raise SplitError(f"{flag} {text}: the split cannot be empty (give a fraction in (0, 1) or a count >= 1)")
+        return Amount(count=count)
+    try:
+        value = float(s)
+    except ValueError:
+        raise SplitError(f"{flag} {text!r}: expected a fraction in (0, 1) or a whole count") from None
+    if not (math.isfinite(value) and 0.0 < value < 1.0):
+        raise SplitError(f"{flag} {text}: a fraction must lie in (0, 1) (or give a whole count)")
+    return Amount(fraction=value)
+
+
+def parse_bins(text: str) -> tuple[int, ...]:
+    """``"5,50,150"`` -> ``(5, 50, 150)``: bin left edges, strictly increasing, >= 1."""
+    try:
+        edges = tuple(int(p) for p in str(text).split(","))
+    except ValueError:
+        raise SplitError(f"--bins {text!r}: expected comma-separated whole joint counts, e.g. 5,50,150") from None
+    if not edges or edges[0] < 1 or any(b <= a for a, b in pairwise(edges)):
+        raise SplitError(f"--bins {text}: edges must be >= 1 and strictly increasing")
+    return edges
+
+
+def parse_by(text: str) -> tuple[str, ...]:
+    """``"category,bin"`` -> ``("category", "bin")``; keys from ``BY_KEYS``, no repeats."""
+    keys = tuple(p.strip() for p in str(text).split(",") if p.strip())
+    bad = [k for k in keys if k not in BY_KEYS]
+    if not keys or bad or len(set(keys)) != len(keys):
+        raise SplitError(f"--by {text!r}: expected distinct keys from {', '.join(BY_KEYS)}")
+    return keys
+
+
+def group_hash(group_id: str, seed: int) -> int:
+    """Seeded 63-bit hash of a group id: the order groups are drawn in."""
+    digest = hashlib.sha256(f"rigbench-split\0{seed}\0{group_id}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+def apportion(total: int, sizes: Mapping[str, int]) -> dict[str, int]:
+    """Largest-remainder apportionment of ``total`` over ``sizes`` (exact integer arithmetic).
+
+    Each key gets ``floor(total * n / N)``; the leftover units go to the
+    largest remainders, ties broken by key. The result sums to ``total``.
+    """
+    n_all = sum(sizes.values())
+    if n_all == 0:
+        return dict.fromkeys(sizes, 0)
+    base = {k: total * n // n_all for k, n in sizes.items()}
+    rem = {k: total * n % n_all for k, n in sizes.items()}
+    for k in sorted(sizes, key=lambda k: (-rem[k], k))[: total - sum(base.values())]:
+        base[k] += 1
+    return base
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """What ``rigbench split`` was asked for."""
+
+    test: Amount = field(default_factory=lambda: Amount(fraction=0.1))
+    val: Amount = field(default_factory=lambda: Amount(count=0))
+    bins: tuple[int, ...] = (5, 50, 150)
+    seed: int = 0
+    stratify: bool = False
+    by: tuple[str, ...] = ("category", "bin")
+
+    def describe(self) -> dict:
+        return {"stratify": self.stratify, "by": list(self.by) if self.stratify else [], "bins": list(self.bins),
+                "test": str(self.test), "val": str(self.val), "seed": self.seed}
+
+
+@dataclass(frozen=True)
+class SplitResult:
+    """Per-asset assignment plus the bookkeeping the report shows.
+
+    ``split``, ``stratum`` (effective, after pooling) and ``natural`` (before
+    pooling) are (N,) str arrays aligned with the inputs.
+    """
+
+    split: np.ndarray
+    stratum: np.ndarray
+    natural: np.ndarray
+    targets: dict[str, int]  # split -> global quota
+    quotas: dict[str, dict[str, int]]  # stratum -> split -> quota
+    counts: dict[str, dict[str, int]]  # stratum -> split -> assets placed
+    pooled: dict[str, str]  # natural stratum -> pool it joined
+    kept: int  # assets whose split came from the previous assignment
+    joined: int  # new assets placed with their group's existing members
+    placed: int  # new assets assigned freshly
+    removed: int  # previously assigned assets no longer in the dataset
+    conflicts: tuple[str, ...]  # group ids already straddling splits before this run
+
+    def totals(self) -> dict[str, int]:
+        return {s: int(np.count_nonzero(self.split == s)) for s in SPLITS}
+
+    def drift(self) -> dict[str, int]:
+        """Placed minus quota, per split (0 everywhere on a fresh split of singletons)."""
+        totals = self.totals()
+        return {s: totals[s] - self.targets[s] for s in ("val", "test")}
+
+
+def _natural_strata(category, n_joints, fmt, config: SplitConfig) -> np.ndarray:
+    n = len(category)
+    if not config.stratify:
+        return np.full(n, "all", dtype=object)
+    labels = np.asarray(bin_labels(config.bins), dtype=object)
+    columns = {"category": np.asarray(category, dtype=object),
+               "bin": labels[joint_bins(n_joints, config.bins)],
+               "format": np.asarray(fmt if fmt is not None else ["?"] * n, dtype=object)}
+    parts = [columns[k] for k in config.by]
+    return np.array(["/".join(str(p[i]) for p in parts) for i in range(n)], dtype=object)
+
+
+def _pool_small(sizes: Mapping[str, int], smallest: int, n_all: int, by: tuple[str, ...]) -> dict[str, str]:
+    """Natural stratum -> pool, for strata whose ideal share of ``smallest`` is < 1 asset."""
+    def small(n: int) -> bool:
+        return n * smallest < n_all
+
+    pooled: dict[str, str] = {}
+    if len(by) > 1 and "category" in by:
+        at = by.index("category")
+        for s, n in sizes.items():
+            if small(n):
+                parts = [POOL] * len(by)
+                parts[at] = s.split("/")[at]
+                pooled[s] = "/".join(parts)
+    else:
+        pooled = {s: POOL for s, n in sizes.items() if small(n)}
+    pool_sizes: dict[str, int] = {}
+    for s, p in pooled.items():
+        pool_sizes[p] = pool_sizes.get(p, 0) + sizes[s]
+    for s, p in pooled.items():
+        if small(pool_sizes[p]):
+            pooled[s] = POOL
+    if len(sizes) == 1:  # one stratum (no stratification): nothing to pool with
+        return {}
+    return pooled
+
+
+def _cells(s: np.ndarray, quota: int) -> np.ndarray:
+    """(U,) sizes in sorted order -> (U,) cell of each unit's midpoint among ``quota`` equal cells."""
+    total = int(s.sum())
+    start = np.cumsum(s) - s
+    return np.minimum((2 * start + s) * quota // (2 * total), quota - 1)
+
+
+def _draw(s: np.ndarray, hashes: np.ndarray, targets: np.ndarray, cell: np.ndarray, cap: int) -> np.ndarray:
+    """Walk units cell by cell (hash order inside a cell): take while below the cell's target, within ``cap``."""
+    take = np.zeros(len(s), dtype=bool)
+    taken = 0
+    for pos in np.lexsort((hashes, cell)):
+        if taken < targets[cell[pos]] and taken + s[pos] <= cap:
+            take[pos] = True
+            taken += int(s[pos])
+    return take
+
+
+def _ramp_sum(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """(B,) points, (A,) knots -> (B,) sum_i max(b - a_i, 0), by sorting (no B x A matrix)."""
+    a = np.sort(a)
+    k = np.searchsorted(a, b, side="left")
+    prefix = np.concatenate([[0.0], np.cumsum(a)])
+    return k * b - prefix[k]
+
+
+def _fill(sizes: np.ndarray, keys: np.ndarray, hashes: np.ndarray, quota: int) -> np.ndarray:
+    """Pick units for one split: (U,) sizes, keys, hashes -> (U,) bool, sum of picked sizes <= quota.
+
+    Units sorted by (key, hash) are cut into ``quota`` cells of equal asset
+    mass (a unit belongs to the cell of its midpoint). Multi-asset groups are
+    drawn first, among themselves, with their proportional share of the
+    quota: cell j of theirs takes groups in hash order while the count is
+    below j + 1 (a group may overshoot; later cells then owe nothing), so
+    every asset has the same chance whatever its group's size. Each drawn
+    group of size g then counts as g assets spread evenly over the g cells
+    around its midpoint, and singletons fill each cell up to the remaining
+    cumulative target, in hash order: the drawn groups' joint counts are
+    balanced on both sides instead of showing as a bump. A final sweep in
+    hash order fills what is left; the total never exceeds ``quota``.
+    """
+    take = np.zeros(len(sizes), dtype=bool)
+    total = int(sizes.sum())
+    if quota <= 0 or total == 0:
+        return take
+    order = np.lexsort((hashes, keys))
+    s, h = sizes[order].astype(np.int64), hashes[order]
+    cell = _cells(s, quota)
+    multi = s >= 2
+    picked = np.zeros(len(s), dtype=bool)
+    n_multi = int(s[multi].sum())
+    if n_multi:
+        q_multi = min(quota, (2 * n_multi * quota + total) // (2 * total))
+        if q_multi:
+            sub = np.flatnonzero(multi)
+            targets = np.arange(1, q_multi + 1)
+            picked[sub] = _draw(s[sub], h[sub], targets, _cells(s[sub], q_multi), q_multi)
+    # Drawn groups as ramps in cell coordinates: g assets spread over [c - g/2, c + g/2].
+    start = np.cumsum(s) - s
+    centre = (start + s / 2.0) * quota / total
+    lo = centre[picked] - s[picked] / 2.0
+    bounds = np.arange(1, quota + 1, dtype=np.float64)
+    spread = _ramp_sum(bounds, lo) - _ramp_sum(bounds, lo + s[picked])
+    held = int(s[picked].sum())
+    single = np.flatnonzero(~multi)
+    targets = np.maximum(np.floor(bounds - spread + 0.5), 0).astype(np.int64)
+    picked[single] = _draw(s[single], h[single], targets, cell[single], quota - held)
+    taken = int(s[picked].sum())
+    for pos in np.argsort(h, kind="stable"):  # final sweep: whatever still fits
+        if taken < quota and not picked[pos] and s[pos] <= quota - taken:
+            picked[pos] = True
+            taken += int(s[pos])
+    take[order[picked]] = True
+    return take
+
+
+def _mode(values: list[str]) -> str:
+    best: dict[str, int] = {}
+    for v in values:
+        best[v] = best.get(v, 0) + 1
+    return min(best, key=lambda v: (-best[v], v))
+
+
+def _locked_split(old: list[str]) -> str:
+    counts = {s: old.count(s) for s in SPLITS}
+    return min(SPLITS, key=lambda s: (-counts[s], SPLITS.index(s)))
+
+
+def assign_splits(
+    asset_id: Sequence[str],
+    category: Sequence[str],
+    n_joints: np.ndarray,
+    group_id: Sequence[str],
+    config: SplitConfig,
+    *,
+    fmt: Sequence[str] | None = None,
+    previous: Mapping[str, str] | None = None,
+) -> SplitResult:
+    """Assign each of N assets to train / val / test.
+
+    ``asset_id``, ``category``, ``group_id``, ``fmt``: (N,) str; ``n_joints``:
+    (N,) int. ``previous``: asset id -> split of an earlier run (kept as is).
+    Raises ``SplitError`` when the requested sizes do not fit the dataset.
+    """
+    asset_id = np.asarray(asset_id, dtype=object)
+    n_all = len(asset_id)
+    if n_all == 0:
+        raise SplitError("the dataset has no accepted assets to split")
+    if len(set(asset_id.tolist())) != n_all:
+        raise SplitError("the dataset lists an asset id twice; re-run curation")
+    n_test, n_val = config.test.resolve(n_all), config.val.resolve(n_all)
+    if n_test > n_all:
+        raise SplitError(f"--test {config.test} asks for more test assets than the {n_all} in the dataset")
+    if n_test + n_val >= n_all:
+        raise SplitError(f"--test {config.test} and --val {config.val} leave no assets for train "
+                         f"(the dataset has {n_all})")
+    targets = {"test": n_test, "val": n_val, "train": n_all - n_test - n_val}
+    previous = previous or {}
+    prev = np.array([previous.get(a, "") for a in asset_id], dtype=object)
+    natural = _natural_strata(category, np.asarray(n_joints), fmt, config)
+
+    # Groups: home stratum, joint key, hash, and a split fixed by earlier members.
+    gids, inverse = np.unique(np.asarray(group_id, dtype=str), return_inverse=True)
+    members: list[list[int]] = [[] for _ in gids]
+    for i, g in enumerate(inverse):
+        members[g].append(i)
+    joints = np.asarray(n_joints, dtype=np.int64)
+    home = [_mode([natural[i] for i in m]) for m in members]
+    keys = np.array([np.sort(joints[m])[(len(m) - 1) // 2] for m in members], dtype=np.int64)
+    if not config.stratify:
+        keys[:] = 0  # one cell order: plain hash order
+    hashes = np.array([group_hash(g, config.seed) for g in gids], dtype=np.int64)
+    sizes = np.array([len(m) for m in members], dtype=np.int64)
+    locked: list[str] = []
+    conflicts = []
+    for g, m in enumerate(members):
+        old = [prev[i] for i in m if prev[i]]
+        locked.append(_locked_split(old) if old else "")
+        if len(set(old)) > 1:
+            conflicts.append(str(gids[g]))
+
+    natural_sizes: dict[str, int] = {}
+    for g, h in enumerate(home):
+        natural_sizes[h] = natural_sizes.get(h, 0) + int(sizes[g])
+    smallest = min(n for n in (n_test, n_val) if n > 0)
+    pooled = _pool_small(natural_sizes, smallest, n_all, config.by)
+    stratum_of = [pooled.get(h, h) for h in home]
+    strata_sizes: dict[str, int] = {}
+    for g, st in enumerate(stratum_of):
+        strata_sizes[st] = strata_sizes.get(st, 0) + int(sizes[g])
+    quotas_by_split = {s: apportion(targets[s], strata_sizes) for s in ("test", "val")}
+    quotas = {st: {"test": quotas_by_split["test"][st], "val": quotas_by_split["val"][st],
+                   "train": strata_sizes[st] - quotas_by_split["test"][st] - quotas_by_split["val"][st]}
+              for st in strata_sizes}
+
+    group_split = np.array(locked, dtype=object)
+    stratum_arr = np.array(stratum_of, dtype=object)
+    for st in sorted(strata_sizes):
+        in_st = stratum_arr == st
+        for split in ("test", "val"):
+            held = int(sizes[in_st & (group_split == split)].sum())
+            free = np.flatnonzero(in_st & (group_split == ""))
+            pick = _fill(sizes[free], keys[free], hashes[free], max(0, quotas[st][split] - held))
+            group_split[free[pick]] = split
+    group_split[group_split == ""] = "train"
+
+    is_old = prev != ""
+    # Old members of a conflicting group keep their own split, not the group's majority.
+    split = np.where(is_old, prev, group_split[inverse]).astype(object)
+    stratum = stratum_arr[inverse]
+    if not np.any(split == "test"):
+        raise SplitError(f"no test asset could be placed: every near-duplicate group is larger than the "
+                         f"test quota ({n_test}); raise --test")
+    counts = {st: {s: int(np.count_nonzero((stratum == st) & (split == s))) for s in SPLITS} for st in quotas}
+    fresh_locked = np.array([locked[g] != "" for g in inverse]) & ~is_old
+    present = set(asset_id.tolist())
+    return SplitResult(
+        split=split,
+        stratum=stratum,
+        natural=natural,
+        targets=targets,
+        quotas=quotas,
+        counts=counts,
+        pooled=pooled,
+        kept=int(is_old.sum()),
+        joined=int(fresh_locked.sum()),
+        placed=int((~is_old & ~fresh_locked).sum()),
+        removed=sum(1 for a in previous if a not in present),
+        conflicts=tuple(conflicts),
+    )
