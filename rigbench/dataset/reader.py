@@ -129,8 +129,6 @@ def dataset_lock(root: Path, command: str = "rigbench") -> Iterator[None]:
 
 def split_files(root: Path, split: str) -> list[Path]:
     """The shards of one split of a curated dataset; one-line error naming what is missing."""
-    from ..dataset.reader import open_dataset
-
     open_dataset(root)  # raises when root is not a complete curated dataset
     if not (root / "splits" / "index.json").is_file():
         raise RigbenchError(f"{root}: not split yet (no splits/index.json); run `rigbench split {root}`")

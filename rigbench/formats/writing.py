@@ -3,13 +3,13 @@
 Formats (each module builds its file from a ``RiggedAsset`` in the
 canonical frame: Y up, metres, bind pose):
 
-- ``.glb`` / ``.gltf`` (``gltf.py``): glTF 2.0; a ``.gltf`` carries its
+- ``.glb`` / ``.gltf`` (``gltf/write.py``): glTF 2.0; a ``.gltf`` carries its
   buffer as a base64 data URI, so every glTF written is one file;
-- ``.usd`` / ``.usdc`` (crate) and ``.usda`` (text) (``usd.py``, pxr UsdSkel);
+- ``.usd`` / ``.usdc`` (crate) and ``.usda`` (text) (``usd/write.py``, pxr UsdSkel);
   ``.usd`` with ``encoding="ascii"`` is text;
-- ``.fbx`` (``fbx.py``): FBX 7400, binary by default, ``encoding="ascii"``
+- ``.fbx`` (``fbx/write.py``): FBX 7400, binary by default, ``encoding="ascii"``
   for ASCII;
-- ``.obj`` / ``_rig.txt``: RigNet OBJ + rig text (``loaders.rignet.save_rignet``),
+- ``.obj`` / ``_rig.txt``: RigNet OBJ + rig text (``rignet.save_rignet``),
   which has no pose: ``pose`` is ignored there.
 
 ``pose``: optional (J, 3, 3) local joint rotations; the file's node

@@ -1,7 +1,7 @@
 """Split assignment: stratified, group-aware, deterministic and stable.
 
 Pure logic over arrays; reading the dataset and writing split files is
-``split_io.py``. The rules (docs/split.md):
+``run.py``. The rules (docs/split.md):
 
 * **Strata** are the product of the ``by`` keys (default category x
   joint-count bin, bins ``[5,50), [50,150), [150,inf)``); without

@@ -1,6 +1,6 @@
 """Bind-pose rig of an ``FbxScene``: joints, bind matrices, skinned meshes.
 
-Everything here stays in the file's own frame and units; ``fbx.py``
+Everything here stays in the file's own frame and units; ``read.py``
 converts to the canonical frame.
 
 - Joints: Models of bone type (LimbNode / Limb / Root, on the Model or its
