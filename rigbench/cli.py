@@ -51,10 +51,24 @@ for _name in COMMAND_MODULES:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point; returns the exit code."""
+    """Console entry point; returns the exit code.
+
+    SIGINT and SIGTERM end every command the same way, whatever the typer /
+    click versions do with a ``KeyboardInterrupt``: one line
+    (``rigbench: interrupted``) and status 130 / 143 (``rigbench.interrupts``).
+    """
+    from . import interrupts
+
+    interrupts.install()
     command = typer.main.get_command(app)
     try:
-        command.main(args=argv, prog_name="rigbench", standalone_mode=False)
+        rv = command.main(args=argv, prog_name="rigbench", standalone_mode=False)
+    except interrupts.Interrupted as err:
+        print(interrupts.message(), file=sys.stderr)
+        return interrupts.exit_code(err.signum)
+    except KeyboardInterrupt:  # raised by hand, or before the handler was installed
+        print(interrupts.message(), file=sys.stderr)
+        return 130
     except RigbenchError as err:
         print(f"rigbench: error: {err}", file=sys.stderr)
         return 1
@@ -69,10 +83,9 @@ def main(argv: list[str] | None = None) -> int:
         message = err.format_message() if hasattr(err, "format_message") else str(err)
         print(f"rigbench: error: {message}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("rigbench: interrupted", file=sys.stderr)
-        return 130
-    return 0
+    # Non-standalone click returns an explicit ``Exit``'s code as a value (and
+    # some typer versions turn Ctrl-C into ``Exit(130)``): keep it, never drop it.
+    return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
 
 
 if __name__ == "__main__":

@@ -219,7 +219,11 @@ def _read_file(asset_id: str, suffix: str, path: Path, source: str) -> Predictio
 def _read_folder(folder: Path) -> PredictionSet:
     out = PredictionSet()
     groups: dict[str, list[tuple[str, Path]]] = {}
-    for path in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")):
+    from ..dataset.outputs import is_bookkeeping
+
+    # failures.jsonl (predict) and X.summary.json beside X.parquet (score) are bookkeeping, not predictions.
+    for path in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")
+                       and not is_bookkeeping(p)):
         named = asset_id_from_name(path.name)
         if named is None:
             out.ignored.append(path.name)

@@ -39,9 +39,14 @@ def train(
     ckpt_every: Annotated[int, typer.Option(min=1, help="Steps between checkpoints")] = 500,
     resume: Annotated[bool, typer.Option(
         help="Continue the run in --out from its last checkpoint (its saved settings; only --steps changes)")] = False,
+    overwrite: Annotated[bool, typer.Option(
+        help="Start over in an --out that already holds a run (its checkpoints and log are removed)")] = False,
     device: Annotated[str | None, typer.Option(help="cpu, cuda, cuda:1 (default: cuda when available)")] = None,
 ) -> None:
     """Train the shape-conditioned skeleton generator on a split (multi-GPU: launch with torchrun).
+
+    An --out that already holds a run needs --resume (continue) or --overwrite (start over). Ctrl-C saves
+    a checkpoint at the last finished step: --resume continues from it.
 
     Example: rigbench train out/ --tokenizer semantic --config tiny --steps 2000 --out runs/tiny/
     """
@@ -58,7 +63,7 @@ def train(
                TimeRemainingColumn())
     with Progress(*columns, transient=True) as bar:
         task = bar.add_task("train", total=steps, loss="-")
-        summary = run_training(data, out, cfg, config, resume=resume, device=device,
+        summary = run_training(data, out, cfg, config, resume=resume, overwrite=overwrite, device=device,
                                progress=lambda s, v: bar.update(task, completed=s, loss=f"{v:.4f}"))
     rate = summary.tokens / max(summary.seconds, 1e-9)
     typer.echo(f"trained {summary.step} steps to {out}: loss {summary.last_loss:.4f}, {rate:,.0f} tokens/s, "

@@ -68,12 +68,19 @@ class CurateSummary:
     seconds: float
     processed: int
     cached: int
+    labels_kept: int | None = None  # a labelled dataset re-curated: rows that kept their labels
+    labels_missing: int = 0  # ... and rows that could not (new or changed assets)
 
     def line(self) -> str:
         c = self.counts
-        return (f"curated {c['inputs']} files in {self.seconds:.1f} s: {c['accepted']} accepted, "
+        text = (f"curated {c['inputs']} files in {self.seconds:.1f} s: {c['accepted']} accepted, "
                 f"{c['rejected']} rejected, {c['duplicate']} duplicate, {c['failed']} failed, "
                 f"{c['not_an_asset']} not assets ({self.cached} from cache) -> {self.shards} shard(s) in {self.out}")
+        if self.labels_kept is not None:
+            text += f"; labels kept for {self.labels_kept} asset(s)"
+            if self.labels_missing:
+                text += f", {self.labels_missing} without: run `rigbench label {self.out}`"
+        return text
 
 
 def _hash_input(item: Input) -> str:
@@ -155,6 +162,10 @@ def curate(raw: str | Path, out: str | Path, config: CurateConfig | None = None,
 
 
 def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | None, t0: float) -> CurateSummary:
+    from .carry import LabelCarry
+
+    # Labels of a labelled dataset are saved before anything is removed (carry.py).
+    carry = LabelCarry.prepare(out)
     # The dataset is incomplete from here until the new index is written.
     (out / "index.json").unlink(missing_ok=True)
     for folder in (out, out / "shards"):  # temporaries of a run that was killed (we hold the lock)
@@ -198,7 +209,7 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     # Rows are written while the workers run (see _Shards), so hand out the
     # files in row order: then each result completes the written prefix.
     tasks.sort(key=lambda t: t.content_id)
-    stream = _Shards(out, cache, config, mapping, kept)
+    stream = _Shards(out, cache, config, mapping, kept, carry)
     try:
         for r in list(results.values()):
             stream.add(r)
@@ -222,16 +233,30 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
         if rec["status"] == "duplicate":
             rec["group_id"] = by_path.get(rec["duplicate_of"])
     if files is None:  # not streamed: write them now
-        files = write_shards(out, (_shard_row(cache, r, groups[r.asset_id]) for r in accepted), config.shard_bytes)
+        if carry is not None:
+            carry.kept, carry.joints, carry.groups = 0, 0, type(carry.groups)()
+        files = write_shards(out, (_shard_row(cache, r, groups[r.asset_id], carry) for r in accepted),
+                             config.shard_bytes)
     manifest = write_manifest(out, records)
     counts = {"inputs": len(records), **{s: sum(rec["status"] == s for rec in records) for s in STATUSES},
               "shards": len(files)}
+    from ..dataset.generations import curated_fingerprint
     from .report import write_report
 
     write_report(out, records)
-    write_index(out, counts, files, manifest)
+    fingerprint = curated_fingerprint(config.work.key(), ((r.asset_id, r.path, r.category, groups[r.asset_id])
+                                                          for r in accepted))
+    extra: dict[str, Any] = {"fingerprint": fingerprint}
+    if carry is not None:
+        extra["labels"] = carry.index_block(len(accepted), fingerprint)
+    write_index(out, counts, files, manifest, **extra)
+    if carry is not None:
+        carry.done()
     cache.prune()
-    return CurateSummary(out, counts, len(files), time.perf_counter() - t0, len(tasks), n_cached)
+    summary = CurateSummary(out, counts, len(files), time.perf_counter() - t0, len(tasks), n_cached)
+    if carry is not None:
+        summary.labels_kept, summary.labels_missing = carry.kept, len(accepted) - carry.kept
+    return summary
 
 
 def _verdict_records(results: dict[str, FileResult], groups: dict[str, str], mapping: dict[str, str] | None,
@@ -270,8 +295,8 @@ class _Shards:
     """
 
     def __init__(self, out: Path, cache: ResultCache, config: CurateConfig, mapping: dict[str, str] | None,
-                 kept: dict[str, Input]) -> None:
-        self._cache, self._mapping = cache, mapping
+                 kept: dict[str, Input], carry: Any = None) -> None:
+        self._cache, self._mapping, self._carry = cache, mapping, carry
         self._order = sorted(kept)
         self._next = 0
         self._done: dict[str, FileResult] = {}
@@ -293,7 +318,7 @@ class _Shards:
             from .dedup import group_id
 
             _apply_mapping(x, self._mapping)
-            self._stream.put(_shard_row(self._cache, x, group_id(x.fingerprint)))
+            self._stream.put(_shard_row(self._cache, x, group_id(x.fingerprint), self._carry))
 
     def finish(self) -> list[dict[str, Any]] | None:
         """The shards' index entries, or None when the rows were not (all) streamed."""
@@ -309,11 +334,23 @@ class _Shards:
             self._stream = None
 
 
-def _shard_row(cache: ResultCache, r: FileResult, group_id: str) -> tuple[int, Callable[[], pa.Table], dict]:
-    """(size estimate, loader of the cached row, this run's path, group and category for it)."""
+def _shard_row(cache: ResultCache, r: FileResult, group_id: str,
+               carry: Any = None) -> tuple[int, Callable[[], pa.Table], dict]:
+    """(size estimate, loader of the cached row, this run's path, group and category for it).
+
+    carry: a ``carry.LabelCarry`` when re-curating a labelled dataset: the
+    loaded row gets back its asset's labels when the asset is unchanged.
+    """
     overrides = {"source": r.path, "group_id": group_id, "category": r.category,
                  "category_confidence": r.category_confidence, "category_source": r.category_source}
-    return r.row_bytes or 0, partial(cache.row, r.content_id), overrides
+    load = partial(cache.row, r.content_id)
+    if carry is not None:
+        load = partial(_with_labels, load, carry, r.category)
+    return r.row_bytes or 0, load, overrides
+
+
+def _with_labels(load: Callable[[], dict], carry: Any, category: str | None) -> dict:
+    return carry.apply(load(), category)
 
 
 def _import_matplotlib() -> None:

@@ -128,10 +128,20 @@ def dataset_lock(root: Path, command: str = "rigbench") -> Iterator[None]:
 
 
 def split_files(root: Path, split: str) -> list[Path]:
-    """The shards of one split of a curated dataset; one-line error naming what is missing."""
+    """The shards of one split of a curated dataset; one-line error naming what is missing.
+
+    Every reader of split shards (score, baseline, train, predict) comes
+    through here, so a split made from an earlier curation of ``root`` is
+    refused (``generations.check_split_current``) with the command that
+    refreshes it.
+    """
+    from .generations import check_split_current
+
+    root = Path(root)
     open_dataset(root)  # raises when root is not a complete curated dataset
     if not (root / "splits" / "index.json").is_file():
         raise RigbenchError(f"{root}: not split yet (no splits/index.json); run `rigbench split {root}`")
+    check_split_current(root)
     # Globbed rather than read from splits/index.json: only this split's shards are wanted.
     files = sorted((root / "splits").glob(f"{split}-*.parquet"))
     if not files:

@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..dataset.outputs import FAILURES, prepare_predictions_dir
 from ..errors import RigbenchError
 from ..skeleton import Skeleton
 from ..tokenization import get_tokenizer
 from ..tokenization.tokenizers import JointPairTokenizer
 from .data import CLS_NAMES, iter_rows, skeleton_groups, split_files
 from .generate import JointGrammar, generate
-from .train import load_run
+from .train import check_run_data, load_run
 
 __all__ = ["PredictSummary", "level_range", "predict", "resolve_cls", "resolve_density"]
 
@@ -119,18 +120,6 @@ def _prompt(tok, row: dict, main_bones: str | Path | None, source) -> np.ndarray
     return tok.encode_prefix(source(row))
 
 
-def _prepare_out(out: Path, overwrite: bool) -> None:
-    """Create ``out``; predictions already there would be scored with the new ones, so they are
-    an error unless ``overwrite``, which removes them (``*.json``, ``failures.jsonl``) first."""
-    old = sorted(out.glob("*.json")) + [p for p in (out / "failures.jsonl",) if p.exists()] if out.is_dir() else []
-    if old and not overwrite:
-        raise RigbenchError(f"{out}: already holds {len(old)} prediction file(s); choose an empty folder "
-                            "or pass --overwrite to replace them")
-    for p in old:
-        p.unlink()
-    out.mkdir(parents=True, exist_ok=True)
-
-
 def _chunks(rows: Iterable[dict], n: int) -> Iterable[list[dict]]:
     buf: list[dict] = []
     for r in rows:
@@ -150,6 +139,8 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
     """Generate a skeleton for each asset of ``split`` (module doc); returns counts."""
     dev = device or ("cuda" if torch.cuda.is_available() else "cpu")
     model, meta = load_run(run, map_location=dev)
+    files = split_files(data, split)  # refuses a stale split; then the run's own dataset at another generation
+    check_run_data(run, meta, data)
     model.eval()
     c = model.config
     tok = get_tokenizer(meta["tokenizer"]["name"], bins=meta["tokenizer"]["bins"])
@@ -157,10 +148,10 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
     level, klass = resolve_density(density, c.n_density), resolve_cls(cls)
     source = _main_bone_source(main_bones)
     out = Path(out)
-    _prepare_out(out, overwrite)
+    prepare_predictions_dir(out, overwrite)
     gen = torch.Generator(device=dev).manual_seed(seed)
     written, failed, joints_total, seen = 0, [], 0, 0
-    rows = iter_rows(split_files(data, split))
+    rows = iter_rows(files)
     for chunk in _chunks(rows, batch_size):
         if limit is not None:
             chunk = chunk[: max(0, limit - seen)]
@@ -211,5 +202,5 @@ def predict(run: str | Path, data: str | Path, out: str | Path, *, split: str = 
                 joints_total += sk.n_joints
         if progress is not None:
             progress(len(chunk))
-    (out / "failures.jsonl").write_text("".join(json.dumps(f) + "\n" for f in failed))
+    (out / FAILURES).write_text("".join(json.dumps(f) + "\n" for f in failed))
     return PredictSummary(written, len(failed), joints_total / max(1, written), out)

@@ -19,7 +19,12 @@ AdamW (weight decay on matrices only), linear warm-up then cosine decay to
     RUN/loss.jsonl, loss.png    one line per logged step; the curve
 
 ``--resume`` reloads all of it and continues to ``--steps``: on CPU the loss
-curve equals the uninterrupted run's.
+curve equals the uninterrupted run's. Ctrl-C (SIGINT) or SIGTERM lets the
+current step finish, saves a checkpoint there (one process) and ends the
+run; ``--resume`` continues it. An existing run folder is never trained
+over without ``--resume`` or ``--overwrite``. ``config.json`` records the
+dataset and split fingerprints (``source``): a run is not resumed on, nor
+used to predict on, another generation of the same dataset.
 """
 
 from __future__ import annotations
@@ -35,14 +40,19 @@ from pathlib import Path
 
 import torch
 
+from ..dataset.generations import check_labels_current, check_source, source_of
 from ..errors import RigbenchError
+from ..interrupts import Interrupted, deferred
 from ..tokenization import get_tokenizer
 from ..version import __version__
 from .config import ModelConfig, get_config
 from .data import Augment, ShardStream, StreamState, split_files
 from .decoder import SkeletonModel
 
-__all__ = ["TrainConfig", "TrainSummary", "load_run", "lr_at", "train"]
+__all__ = ["RUN_FILES", "TrainConfig", "TrainSummary", "check_run_data", "load_run", "lr_at", "train"]
+
+# What a run folder holds (module doc); --overwrite removes these and nothing else.
+RUN_FILES = ("config.json", "model.safetensors", "optimizer.safetensors", "state.json", "loss.jsonl", "loss.png")
 
 
 @dataclass(frozen=True)
@@ -154,6 +164,36 @@ def load_run(run: str | Path, map_location: str = "cpu") -> tuple[SkeletonModel,
     return model.to(map_location), meta
 
 
+def _prepare_run(run: Path, resume: bool, overwrite: bool) -> None:
+    """Refuse to train over an existing run unless ``resume`` or ``overwrite`` (which clears its files first)."""
+    if resume and overwrite:
+        raise RigbenchError("--resume and --overwrite exclude each other: continue the run or start it over")
+    if resume:
+        return
+    if run.exists() and not run.is_dir():
+        raise RigbenchError(f"{run}: exists and is not a folder")
+    old = [run / name for name in RUN_FILES if (run / name).exists()]
+    if old and not overwrite:
+        raise RigbenchError(f"{run}: already holds a training run ({', '.join(p.name for p in old)}); "
+                            "pass --resume to continue it or --overwrite to start it over")
+    for path in old:
+        path.unlink(missing_ok=True)
+
+
+def check_run_data(run: str | Path, meta: dict, data: str | Path) -> None:
+    """Refuse ``data`` for the run ``run`` when it is the run's own dataset at another generation.
+
+    A run records the dataset and split fingerprints it trained on; on the
+    same dataset folder a changed split could put training assets in the
+    test split, so predicting there is refused until the run is retrained.
+    Another dataset folder is another benchmark: allowed.
+    """
+    trained_on = meta.get("data")
+    if not trained_on or Path(trained_on).resolve() != Path(data).resolve() or not meta.get("source"):
+        return
+    check_source(data, meta["source"], f"run {run}", f"rigbench train {data} --out {run} --overwrite")
+
+
 def _plot(run: Path) -> None:
     import matplotlib
 
@@ -173,6 +213,22 @@ def _plot(run: Path) -> None:
 
 
 # -- the loop -------------------------------------------------------------------
+def _step(model, net: SkeletonModel, opt: torch.optim.Optimizer, batch: dict, dev: str, cuda: bool, lr: float,
+          tcfg: TrainConfig) -> tuple[float, torch.Tensor, float, dict]:
+    """One optimisation step on ``batch``; (loss, grad norm, lr, loss parts)."""
+    batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
+    for g in opt.param_groups:
+        g["lr"] = lr
+    with torch.autocast("cuda", dtype=torch.bfloat16, enabled=cuda):
+        _, loss, parts = model(batch["points"], batch["normals"], batch["cls"], batch["n_joints"],
+                               batch["idx"], batch["targets"])
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(net.parameters(), tcfg.grad_clip)
+    opt.step()
+    return float(loss.detach()), norm, lr, parts
+
+
 def _dist() -> tuple[int, int, bool]:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
@@ -186,12 +242,18 @@ def _dist() -> tuple[int, int, bool]:
 
 
 def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | ModelConfig = "tiny", *,
-          resume: bool = False, device: str | None = None,
+          resume: bool = False, overwrite: bool = False, device: str | None = None,
           progress: Callable[[int, float], None] | None = None) -> TrainSummary:
-    """Train on ``data``'s split shards into ``run``; returns where it ended (see module doc)."""
+    """Train on ``data``'s split shards into ``run``; returns where it ended (see module doc).
+
+    Raises ``rigbench.interrupts.Interrupted`` after saving a checkpoint when
+    SIGINT / SIGTERM arrives (with ``rigbench.interrupts.install()`` in force).
+    """
     import torch.distributed as dist
 
     run = Path(run)
+    if int(os.environ.get("RANK", "0")) == 0:  # one rank decides (and clears): the others would race it
+        _prepare_run(run, resume, overwrite)
     rank, world, started = _dist()
     dev = device or (f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}" if torch.cuda.is_available() else "cpu")
     cuda = dev.startswith("cuda")
@@ -207,12 +269,15 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
             raise RigbenchError(f"{run}: unreadable config.json, cannot resume ({err})") from err
         tcfg = dataclasses.replace(saved, steps=tcfg.steps)
         tok = get_tokenizer(tcfg.tokenizer, bins=tcfg.bins)
+        split_files(data, tcfg.split)  # a stale split is refused before the run's source is compared
+        check_source(data, meta.get("source"), f"run {run}", f"rigbench train {data} --out {run} --overwrite")
     else:
         mcfg = get_config(model, vocab_size=tok.vocab.size, bins=tok.bins) if isinstance(model, str) else model
         if mcfg.vocab_size != tok.vocab.size or mcfg.bins != tok.bins:
             raise RigbenchError(f"model vocab {mcfg.vocab_size} ({mcfg.bins} bins) != tokenizer "
                                f"{tcfg.tokenizer!r} vocab {tok.vocab.size} ({tok.bins} bins)")
     files = split_files(data, tcfg.split)
+    check_labels_current(data)  # rows without labels would be labelled on the fly by another labeler
     torch.manual_seed(tcfg.seed)  # same initial weights on every rank
     net = SkeletonModel(mcfg).to(dev)
     opt = _optimizer(net, tcfg, fused=cuda)
@@ -231,6 +296,7 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
         run.mkdir(parents=True, exist_ok=True)
         meta = {"model": mcfg.to_dict(), "train": dataclasses.asdict(tcfg),
                 "tokenizer": {"name": tcfg.tokenizer, "bins": tcfg.bins}, "data": str(data),
+                "source": source_of(data, split=True),
                 "created_by": f"rigbench {__version__}", "world_size": world}
         (run / "config.json").write_text(json.dumps(meta, indent=2))
         (run / "loss.jsonl").write_text("")
@@ -246,40 +312,41 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
     pos = positions[rank]
     tokens, loss_v, t0 = 0, float("nan"), time.perf_counter()
     model.train()
-    while step < tcfg.steps:
-        batch, pos = next(batches)
-        batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
-        lr = lr_at(step, tcfg)
-        for g in opt.param_groups:
-            g["lr"] = lr
-        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=cuda):
-            _, loss, parts = model(batch["points"], batch["normals"], batch["cls"], batch["n_joints"],
-                                   batch["idx"], batch["targets"])
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = torch.nn.utils.clip_grad_norm_(net.parameters(), tcfg.grad_clip)
-        opt.step()
-        step += 1
-        tokens += int((batch["targets"] >= 0).sum()) * world
-        loss_v = float(loss.detach())
-        if ddp:
-            t = torch.tensor([loss_v], device=dev)
-            dist.all_reduce(t)
-            loss_v = float(t) / world
-        if rank == 0 and (step % tcfg.log_every == 0 or step == tcfg.steps):
-            rec = {"step": step, "loss": loss_v, "lm": float(parts["lm"]), "aux": float(parts["aux"]), "lr": lr,
-                   "grad_norm": float(norm), "tokens": tokens, "elapsed_s": round(time.perf_counter() - t0, 3)}
-            with (run / "loss.jsonl").open("a") as f:
-                f.write(json.dumps(rec) + "\n")
-        if step % tcfg.ckpt_every == 0 or step == tcfg.steps:
-            everyone = [pos] * world
-            if ddp:
-                dist.all_gather_object(everyone, pos)
-            if rank == 0:
-                _save(run, net, opt, step, everyone)
+    done, saved = pos, step  # the stream position after the last finished step; the last checkpoint
+    try:
+        while step < tcfg.steps:
+            batch, pos = next(batches)
+            with deferred():  # a signal waits for the step (and its log line, checkpoint) to finish
+                loss_v, norm, lr, parts = _step(model, net, opt, batch, dev, cuda, lr_at(step, tcfg), tcfg)
+                step += 1
+                done = pos
+                tokens += int((batch["targets"] >= 0).sum()) * world
+                if ddp:
+                    t = torch.tensor([loss_v], device=dev)
+                    dist.all_reduce(t)
+                    loss_v = float(t) / world
+                if rank == 0 and (step % tcfg.log_every == 0 or step == tcfg.steps):
+                    rec = {"step": step, "loss": loss_v, "lm": float(parts["lm"]), "aux": float(parts["aux"]),
+                           "lr": lr, "grad_norm": float(norm), "tokens": tokens,
+                           "elapsed_s": round(time.perf_counter() - t0, 3)}
+                    with (run / "loss.jsonl").open("a") as f:
+                        f.write(json.dumps(rec) + "\n")
+                if step % tcfg.ckpt_every == 0 or step == tcfg.steps:
+                    everyone = [pos] * world
+                    if ddp:
+                        dist.all_gather_object(everyone, pos)
+                    if rank == 0:
+                        _save(run, net, opt, step, everyone)
+                        _plot(run)
+                    saved = step
+            if progress is not None and rank == 0:
+                progress(step, loss_v)
+    except Interrupted:
+        if world == 1 and step > saved:  # one process: a checkpoint at the last finished step, for --resume
+            with deferred():
+                _save(run, net, opt, step, [done])
                 _plot(run)
-        if progress is not None and rank == 0:
-            progress(step, loss_v)
+        raise
     if ddp:
         dist.barrier()
     if started:

@@ -23,7 +23,6 @@ byte-identical folders.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
 import os
@@ -37,6 +36,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..dataset.generations import split_source
 from ..dataset.reader import Dataset, open_dataset
 from ..dataset.shards import ROW_GROUP_ROWS, WRITER_OPTIONS, file_entry, swap_in
 from ..errors import SplitError
@@ -267,6 +267,6 @@ def _write_index(folder: Path, root: Path, result: SplitResult, config: SplitCon
         "drift": result.drift(),
         "pooled": dict(sorted(result.pooled.items())),
         "previous": None if previous_from is None else Path(previous_from).name,
-        "source": {"index_sha256": hashlib.sha256((root / "index.json").read_bytes()).hexdigest()},
+        "source": split_source(root),  # the dataset generation split (generations.check_split_current)
     }
     (folder / "index.json").write_text(json.dumps(index, indent=2) + "\n")

@@ -36,6 +36,7 @@ import pyarrow.parquet as pq
 
 from ..dataset.reader import Dataset, dataset_lock, open_dataset
 from ..errors import RigbenchError
+from ..interrupts import deferred
 from ..schema import SHARD_SCHEMA, SPLIT_SCHEMA
 from ..semantics.labels import Labeler, RuleLabeler
 from ..skeleton import Skeleton
@@ -184,9 +185,15 @@ def _label_dataset(root: Path, labeler: Labeler, on_total: Callable[[int], None]
             journal = json.loads(journal_path.read_text())["files"]
         except (OSError, ValueError, KeyError) as err:
             raise RigbenchError(f"{journal_path}: unreadable label journal ({err}); delete it and re-run") from err
+    from ..dataset.generations import check_split_current, index_fingerprint
+
+    if not journal and (root / "splits").is_dir():
+        check_split_current(root)  # a stale split is refreshed first (`rigbench split`), never labelled as is
     parts = [(None, _open(root, None, journal))]
     if (root / "splits").is_dir():
         parts.append(("splits", _open(root, "splits", journal)))
+    # The generation labelled: it stays the dataset's fingerprint (labels are derived, not content).
+    fingerprint = index_fingerprint(parts[0][1].index)
     summary = LabelSummary(root)
     done: dict[str, tuple[list[str], list[str]] | None] = {}
 
@@ -224,17 +231,8 @@ def _label_dataset(root: Path, labeler: Labeler, on_total: Callable[[int], None]
             new_entries.append(entries)
         _write_json(journal_path, {"files": {final.relative_to(root).as_posix(): tmp.stat().st_size
                                              for tmp, final in temps}})
-        for tmp, final in temps:
-            os.replace(tmp, final)
-        for (index_dir, ds), entries in zip(parts, new_entries):
-            index = {**ds.index, "files": entries,
-                     "labels": {"labeler": type(labeler).__name__, "joints": summary.joints,
-                                "assets": summary.rows, "failed": len(summary.failed),
-                                "groups": dict(sorted(summary.groups.items()))}}
-            if index_dir is not None and isinstance(index.get("source"), dict):
-                index["source"] = {**index["source"], "index_sha256": _digest(root / "index.json")}
-            _write_json(ds.root / "index.json", index)
-        journal_path.unlink(missing_ok=True)
+        with deferred():  # Ctrl-C waits for the renames and the new indexes (a few ms)
+            _swap(root, parts, new_entries, temps, labeler, summary, fingerprint, journal_path)
     except OSError as err:
         raise RigbenchError(f"{root}: cannot rewrite the shards ({type(err).__name__}: {err})") from err
     finally:
@@ -243,6 +241,27 @@ def _label_dataset(root: Path, labeler: Labeler, on_total: Callable[[int], None]
     summary.shards = len(new_entries[0])
     summary.split_shards = len(new_entries[1]) if len(new_entries) > 1 else 0
     return summary
+
+
+def _swap(root: Path, parts: list[tuple[str | None, Dataset]], new_entries: list[list[dict[str, Any]]],
+          temps: list[tuple[Path, Path]], labeler: Labeler, summary: LabelSummary, fingerprint: str,
+          journal_path: Path) -> None:
+    """Steps 3-5 of the module doc: rename the new shards in, rewrite the indexes, drop the journal."""
+    for tmp, final in temps:
+        os.replace(tmp, final)
+    for (index_dir, ds), entries in zip(parts, new_entries):
+        index = {**ds.index, "files": entries,
+                 "labels": {"labeler": type(labeler).__name__, "joints": summary.joints,
+                            "assets": summary.rows, "failed": len(summary.failed),
+                            "groups": dict(sorted(summary.groups.items())), "unlabelled": 0,
+                            "fingerprint": fingerprint}}
+        if index_dir is None:
+            index["fingerprint"] = fingerprint  # pinned: the rewritten shards have new checksums
+        elif isinstance(index.get("source"), dict):
+            index["source"] = {**index["source"], "index_sha256": _digest(root / "index.json"),
+                               "fingerprint": fingerprint}
+        _write_json(ds.root / "index.json", index)
+    journal_path.unlink(missing_ok=True)
 
 
 def label_file(path: str | Path, category: str | None = None, labeler: Labeler | None = None) -> list[dict[str, Any]]:

@@ -32,6 +32,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..dataset.generations import check_source, source_of
 from ..dataset.reader import Dataset, dataset_lock, open_dataset
 from ..dataset.shards import WRITER_OPTIONS, file_entry, swap_in
 from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
@@ -40,7 +41,7 @@ from ..semantics.labels import RuleLabeler
 from .dataset_ops import read_skeletons
 from .tokenizers import SCHEMES, Tokenizer, get_tokenizer
 
-__all__ = ["SchemeStats", "TokenizeSummary", "parse_schemes", "tokenize_dataset"]
+__all__ = ["SchemeStats", "TokenizeSummary", "parse_schemes", "token_set", "tokenize_dataset"]
 
 ROWS_PER_FILE = 65536  # token rows are small (~1 KB): one file holds many
 _WRITER = {**WRITER_OPTIONS, "use_dictionary": ["split", "category"]}
@@ -120,11 +121,17 @@ class TokenizeSummary:
 
 
 def _source(root: Path, split: str | None) -> Dataset:
+    from ..dataset.generations import check_labels_current, check_split_current
+
     if split is None:
-        return open_dataset(root)
+        ds = open_dataset(root)
+        check_labels_current(root)
+        return ds
     if not (root / "splits").is_dir():
         raise RigbenchError(f"{root}: no splits/ folder; run `rigbench split {root}` first or drop --split")
     ds = open_dataset(root, index_dir="splits")
+    check_split_current(root)
+    check_labels_current(root)
     files = [e for e in ds.index["files"] if e.get("split") == split]
     if not files:
         known = sorted({e.get("split") for e in ds.index["files"] if e.get("split")})
@@ -169,7 +176,9 @@ def _finish(root: Path, source: Path, tok: Tokenizer, stats: SchemeStats, writer
              "counts": {"rows": len(stats.lengths), "too_long": stats.too_long, "failed": len(stats.failed),
                         "max_len": summary.max_len},
              "files": writer.entries,
-             "source": {"index_sha256": hashlib.sha256((source / "index.json").read_bytes()).hexdigest()}}
+             # what token_set checks: the dataset (and split) generation these tokens encode
+             "source": {"index_sha256": hashlib.sha256((source / "index.json").read_bytes()).hexdigest(),
+                        **source_of(root, summary.split is not None)}}
     (writer.folder / "index.json").write_text(json.dumps(index, indent=2) + "\n")
     final = root / "tokens" / f"{tok.name}-{tok.bins}"
     swap_in(writer.folder, final)
@@ -259,3 +268,19 @@ def _run(root: Path, ds: Dataset, tokenizers: list[Tokenizer], summary: Tokenize
         for w in writers.values():
             shutil.rmtree(w.folder, ignore_errors=True)
     return summary
+
+
+def token_set(out: str | Path, scheme: str, bins: int = 128) -> Dataset:
+    """The token shards ``OUT/tokens/<scheme>-<bins>`` for reading, when they encode the current dataset.
+
+    Raises a one-line error for a missing or half-written token set, and a
+    ``StaleError`` naming the ``rigbench tokenize`` command that rebuilds
+    one made from an earlier curation or split.
+    """
+    root = Path(out)
+    folder = f"tokens/{scheme}-{bins}"
+    ds = open_dataset(root, index_dir=folder)
+    split = ds.index.get("split")
+    refresh = f"rigbench tokenize {root} --scheme {scheme} --bins {bins}{f' --split {split}' if split else ''} --write"
+    check_source(root, ds.index.get("source"), f"token shards {folder}", refresh)
+    return ds
