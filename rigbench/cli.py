@@ -57,9 +57,21 @@ def main(argv: list[str] | None = None) -> int:
     click versions do with a ``KeyboardInterrupt``: one line
     (``rigbench: interrupted``) and status 130 / 143 (``rigbench.interrupts``).
     """
+    import signal
+
     from . import interrupts
 
+    previous = {sig: signal.getsignal(sig) for sig in interrupts.SIGNALS}
     interrupts.install()
+    try:
+        return _run(argv, interrupts)
+    finally:  # main() called from Python (tests, notebooks) leaves the caller's handlers as they were
+        for sig, handler in previous.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+
+
+def _run(argv: list[str] | None, interrupts) -> int:
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=argv, prog_name="rigbench", standalone_mode=False)
