@@ -138,3 +138,14 @@ def test_predict_into_a_folder_with_predictions_needs_overwrite(trained, tmp_pat
     assert (out / "stale-asset.json").exists()
     assert main([*args, "--overwrite"]) == 0
     assert not (out / "stale-asset.json").exists() and len(list(out.glob("*.json"))) == 2
+
+
+def test_predict_does_not_count_its_own_failures_file(trained, tmp_path, capsys):
+    ds, run = trained
+    out = tmp_path / "failed-before"
+    out.mkdir()
+    (out / "failures.jsonl").write_text('{"asset_id": "x", "reason": "malformed_sequence"}\n')  # a run with 0 written
+    args = ["predict", str(run), str(ds), "--split", "test", "--max-new-tokens", "20", "--out", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    assert len(list(out.glob("*.json"))) == 2
+    assert "x" not in (out / "failures.jsonl").read_text()  # rewritten by this run

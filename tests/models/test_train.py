@@ -1,4 +1,5 @@
 import json
+import re
 import socket
 
 import numpy as np
@@ -105,3 +106,42 @@ def test_ddp_on_gloo_two_cpu_ranks_agree(dataset, tmp_path):
     state = json.loads((tmp_path / "run" / "state.json").read_text())
     assert meta["world_size"] == 2 and state["step"] == 3 and len(state["streams"]) == 2
     assert [r["step"] for r in _losses(tmp_path / "run")] == [1, 2, 3]
+
+
+def test_train_into_an_existing_run_needs_resume_or_overwrite(dataset, tmp_path):
+    run = tmp_path / "run"
+    cfg = TrainConfig(steps=2, batch_size=2, warmup=1, log_every=1)
+    train(dataset, run, cfg, MODEL)
+    before = (run / "model.safetensors").read_bytes()
+    with pytest.raises(RigbenchError, match=r"already holds a training run .*--resume .*--overwrite"):
+        train(dataset, run, cfg, MODEL)
+    assert (run / "model.safetensors").read_bytes() == before  # untouched
+    with pytest.raises(RigbenchError, match="exclude each other"):
+        train(dataset, run, cfg, MODEL, resume=True, overwrite=True)
+    (run / "notes.txt").write_text("mine")
+    train(dataset, run, TrainConfig(steps=1, batch_size=2, warmup=1, log_every=1, seed=3), MODEL, overwrite=True)
+    assert [r["step"] for r in _losses(run)] == [1] and (run / "notes.txt").read_text() == "mine"
+
+
+def test_a_run_records_its_data_and_refuses_another_generation(dataset, tmp_path):
+    from rigbench.dataset.generations import StaleError, dataset_fingerprint, split_fingerprint
+    from rigbench.models.train import check_run_data
+
+    run = tmp_path / "run"
+    train(dataset, run, TrainConfig(steps=1, batch_size=2, warmup=1, ckpt_every=1), MODEL)
+    meta = json.loads((run / "config.json").read_text())
+    assert meta["source"] == {"dataset": dataset_fingerprint(dataset), "split": split_fingerprint(dataset)}
+    check_run_data(run, meta, dataset)  # the same generation: fine
+    # A re-split of the same dataset (its split fingerprint changes):
+    resplit = tmp_path / "resplit"
+    import shutil
+
+    shutil.copytree(dataset, resplit)
+    index = json.loads((resplit / "splits" / "index.json").read_text())
+    (resplit / "splits" / "index.json").write_text(json.dumps({**index, "fingerprint": "f" * 64}))
+    moved = {**meta, "data": str(resplit)}
+    with pytest.raises(StaleError, match=re.escape(f"rigbench train {resplit} --out {run} --overwrite")):
+        check_run_data(run, moved, resplit)
+    with pytest.raises(StaleError, match="stale run"):
+        train(resplit, run, TrainConfig(steps=2), resume=True)
+    check_run_data(run, meta, resplit)  # another dataset folder than the run's: another benchmark, allowed
