@@ -73,3 +73,47 @@ def test_main_job_curates_the_embedded_sample(tmp_path, monkeypatch, capsys):
 def test_curate_needs_out_when_raw_given(tmp_path, capsys):
     assert main(["curate", str(tmp_path)]) == 1
     assert "missing argument OUT" in capsys.readouterr().err
+
+
+@pytest.fixture
+def split_ds(tmp_path):
+    from rigbench.split.assign import Amount, SplitConfig
+    from rigbench.split.run import run_split
+
+    from .split.split_synth import synth_assets, write_dataset
+
+    out = write_dataset(tmp_path / "ds", synth_assets(30, seed=1))
+    run_split(out, SplitConfig(test=Amount(fraction=0.25)))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["centroid", "retrieval"])
+def test_baseline_into_a_folder_with_predictions_needs_overwrite(split_ds, tmp_path, capsys, kind):
+    preds = tmp_path / "preds"
+    args = ["baseline", kind, str(split_ds), "--out", str(preds)]
+    assert main(args) == 0
+    n = len(list(preds.glob("*.json")))
+    stale = preds / f"{'0' * 64}.json"  # an asset no longer in the split: it would be scored as unknown
+    stale.write_text('{"joints": [[0, 0, 0]], "parents": [-1], "names": ["a"]}')
+    capsys.readouterr()
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"already holds {n + 1} prediction file(s)" in err[0] and "--overwrite" in err[0]
+    assert main([*args, "--overwrite"]) == 0
+    assert not stale.exists() and len(list(preds.glob("*.json"))) == n
+
+
+def test_score_ignores_its_own_and_predicts_bookkeeping_files(split_ds, tmp_path, capsys):
+    import json
+
+    preds = tmp_path / "preds"
+    assert main(["baseline", "centroid", str(split_ds), "--out", str(preds)]) == 0
+    (preds / "failures.jsonl").write_text("")
+    results = preds / "results.parquet"  # the results and summary written into the predictions folder
+    args = ["score", str(preds), "--gt", str(split_ds), "--out", str(results), "--bootstrap", "10"]
+    assert main(args) == 0
+    first = json.loads((preds / "results.summary.json").read_text())
+    assert main(args) == 0  # scored again: results.summary.json is no prediction for an asset "results.summary"
+    again = json.loads((preds / "results.summary.json").read_text())
+    assert again["unknown_ids"] == first["unknown_ids"] == []
+    assert again["counts"]["assets"] == first["counts"]["assets"] > 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -303,3 +304,63 @@ def test_a_second_run_on_the_same_out_is_refused(tmp_path):
         with pytest.raises(RigbenchError, match="another rigbench curate run is writing this folder"):
             curate(tmp_path / "raw", out)
     assert curate(tmp_path / "raw", out).counts["inputs"] == 0  # free again: an empty RAW is an empty dataset
+
+
+def _labels(out: Path) -> dict:
+    table = open_dataset(out).table(["asset_id", "labels", "groups"])
+    return {r["asset_id"]: (r["labels"], r["groups"]) for r in table.to_pylist()}
+
+
+def test_recurating_a_labelled_dataset_keeps_its_labels(tmp_path, capsys, monkeypatch):
+    """Re-running curate used to drop the labels from every main-shard row (the split shards kept theirs)."""
+    from rigbench.curation import pipeline
+    from rigbench.dataset.generations import StaleError, check_labels_current, check_split_current
+    from rigbench.synth.write import write_synth
+    from rigbench.tokenization.token_shards import tokenize_dataset
+
+    raw, out = tmp_path / "raw", tmp_path / "out"
+    write_synth(raw / "a", 10, seed=4, formats=("glb",), posed=0.0)
+    config = CurateConfig(workers=1)
+    curate(raw, out, config)
+    assert main(["split", str(out), "--test", "0.2"]) == 0
+    assert main(["label", str(out)]) == 0
+    labelled, fp = _labels(out), open_dataset(out).index["fingerprint"]
+    assert all(lab is not None for lab, _ in labelled.values())
+
+    summary = curate(raw, out, config)  # the same content again
+    assert _labels(out) == labelled
+    index = open_dataset(out).index
+    assert index["fingerprint"] == fp and index["labels"]["unlabelled"] == 0 and summary.labels_kept == 10
+    check_split_current(out)  # nothing changed: the split and its labels stay current
+    check_labels_current(out)
+
+    # Interrupted after the old index is gone: the saved labels survive to the next run.
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, "write_manifest", stop)
+    with pytest.raises(KeyboardInterrupt):
+        curate(raw, out, config)
+    monkeypatch.undo()
+    assert not (out / "index.json").exists() and (out / ".labels-carry.parquet").is_file()
+    curate(raw, out, config)
+    assert _labels(out) == labelled and not (out / ".labels-carry.parquet").exists()
+
+    # New assets: the unchanged ones keep their labels; the dataset says `rigbench label` must rerun.
+    write_synth(raw / "b", 3, seed=9, formats=("glb",), posed=0.0)
+    capsys.readouterr()
+    assert main(["curate", str(raw), str(out), "--workers", "1"]) == 0
+    assert f"labels kept for 10 asset(s), 3 without: run `rigbench label {out}`" in capsys.readouterr().out
+    now = _labels(out)
+    assert {a: v for a, v in now.items() if a in labelled} == labelled
+    assert sum(lab is None for lab, _ in now.values()) == 3
+    with pytest.raises(StaleError, match=re.escape(f"3 asset(s) have no labels since it was re-curated; "
+                                                   f"run `rigbench label {out}`")):
+        check_labels_current(out)
+    with pytest.raises(StaleError, match="rigbench label"):
+        tokenize_dataset(out, ["dfs"])
+    with pytest.raises(StaleError, match="rigbench split"):
+        check_split_current(out)
+    assert main(["split", str(out)]) == 0 and main(["label", str(out)]) == 0
+    check_labels_current(out)
+    assert all(lab is not None for lab, _ in _labels(out).values())
