@@ -79,14 +79,17 @@ def index_fingerprint(index: dict[str, Any]) -> str:
 def split_fingerprint(root: str | Path) -> str:
     """The fingerprint of the split of ``root`` (64 hex): its assignment file's checksum.
 
-    Raises a one-line ``RigbenchError`` when ``root`` has no complete split.
+    A split not written by ``rigbench split`` (no assignment file): the
+    digest of its shard entries. Raises a one-line ``RigbenchError`` when
+    ``root`` has no complete split.
     """
     index = open_dataset(root, index_dir="splits").index
     if index.get("fingerprint"):
         return str(index["fingerprint"])
     assignment = index.get("assignment") or {}
-    if not assignment.get("sha256"):
-        raise RigbenchError(f"{root}: splits/index.json names no assignment file; rerun `rigbench split {root}`")
+    if not assignment.get("sha256"):  # a split not written by `rigbench split`: its shard entries
+        files = [f"{f['path']}:{f.get('sha256', f.get('bytes', ''))}" for f in index["files"]]
+        return _digest("rigbench-split-files", files)
     return _digest("rigbench-split", [assignment["sha256"]])
 
 
@@ -117,7 +120,8 @@ def check_split_current(root: str | Path) -> dict[str, Any]:
     """The split index of ``root`` when it was made from the current shards; else a one-line ``StaleError``.
 
     A split from before fingerprints is current when the curated
-    ``index.json`` is byte for byte the one it names. Raises the reader's
+    ``index.json`` is byte for byte the one it names (one naming no source
+    at all, not written by ``rigbench split``, is taken as it is). Raises the reader's
     one-line errors for a missing or half-written dataset or split.
     """
     root = Path(root)
@@ -125,7 +129,10 @@ def check_split_current(root: str | Path) -> dict[str, Any]:
     index = open_dataset(root, index_dir="splits").index
     source = index.get("source") or {}
     made_from = source.get("fingerprint")
-    stale = made_from != current if made_from else source.get("index_sha256") != _index_sha256(root)
+    if made_from:
+        stale = made_from != current
+    else:  # before fingerprints: the curated index it names; a split naming nothing cannot be checked
+        stale = bool(source.get("index_sha256")) and source["index_sha256"] != _index_sha256(root)
     if stale:
         was = f" (made from {made_from[:12]}, shards now {current[:12]})" if made_from else ""
         raise StaleError(f"{root}: stale split: splits/ was made from an earlier curation of this folder{was}; "
