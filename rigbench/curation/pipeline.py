@@ -70,16 +70,20 @@ class CurateSummary:
     cached: int
     labels_kept: int | None = None  # a labelled dataset re-curated: rows that kept their labels
     labels_missing: int = 0  # ... and rows that could not (new or changed assets)
+    split_stale: bool = False  # OUT/splits was made from the previous generation
 
     def line(self) -> str:
         c = self.counts
         text = (f"curated {c['inputs']} files in {self.seconds:.1f} s: {c['accepted']} accepted, "
                 f"{c['rejected']} rejected, {c['duplicate']} duplicate, {c['failed']} failed, "
                 f"{c['not_an_asset']} not assets ({self.cached} from cache) -> {self.shards} shard(s) in {self.out}")
+        if self.split_stale:
+            text += f"; the split is now stale: run `rigbench split {self.out}`"
         if self.labels_kept is not None:
             text += f"; labels kept for {self.labels_kept} asset(s)"
             if self.labels_missing:
-                text += f", {self.labels_missing} without: run `rigbench label {self.out}`"
+                then = "then " if self.split_stale else ""
+                text += f", {self.labels_missing} without: {then}run `rigbench label {self.out}`"
         return text
 
 
@@ -256,7 +260,23 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     summary = CurateSummary(out, counts, len(files), time.perf_counter() - t0, len(tasks), n_cached)
     if carry is not None:
         summary.labels_kept, summary.labels_missing = carry.kept, len(accepted) - carry.kept
+    summary.split_stale = _split_stale(out)
     return summary
+
+
+def _split_stale(out: Path) -> bool:
+    """Whether ``out/splits`` exists and was made from another generation (the summary says so)."""
+    from ..dataset.generations import StaleError, check_split_current
+
+    if not (out / "splits" / "index.json").is_file():
+        return False
+    try:
+        check_split_current(out)
+    except StaleError:
+        return True
+    except RigbenchError:  # a half-written split: its readers say so
+        return False
+    return False
 
 
 def _verdict_records(results: dict[str, FileResult], groups: dict[str, str], mapping: dict[str, str] | None,

@@ -270,7 +270,8 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
         tcfg = dataclasses.replace(saved, steps=tcfg.steps)
         tok = get_tokenizer(tcfg.tokenizer, bins=tcfg.bins)
         split_files(data, tcfg.split)  # a stale split is refused before the run's source is compared
-        check_source(data, meta.get("source"), f"run {run}", f"rigbench train {data} --out {run} --overwrite")
+        if meta.get("source"):  # runs from before fingerprints cannot be checked; as before, they resume
+            check_source(data, meta["source"], f"run {run}", f"rigbench train {data} --out {run} --overwrite")
     else:
         mcfg = get_config(model, vocab_size=tok.vocab.size, bins=tok.bins) if isinstance(model, str) else model
         if mcfg.vocab_size != tok.vocab.size or mcfg.bins != tok.bins:

@@ -328,6 +328,7 @@ def test_recurating_a_labelled_dataset_keeps_its_labels(tmp_path, capsys, monkey
     assert all(lab is not None for lab, _ in labelled.values())
 
     summary = curate(raw, out, config)  # the same content again
+    assert not summary.split_stale and "stale" not in summary.line()
     assert _labels(out) == labelled
     index = open_dataset(out).index
     assert index["fingerprint"] == fp and index["labels"]["unlabelled"] == 0 and summary.labels_kept == 10
@@ -350,7 +351,9 @@ def test_recurating_a_labelled_dataset_keeps_its_labels(tmp_path, capsys, monkey
     write_synth(raw / "b", 3, seed=9, formats=("glb",), posed=0.0)
     capsys.readouterr()
     assert main(["curate", str(raw), str(out), "--workers", "1"]) == 0
-    assert f"labels kept for 10 asset(s), 3 without: run `rigbench label {out}`" in capsys.readouterr().out
+    line = capsys.readouterr().out
+    assert (f"the split is now stale: run `rigbench split {out}`; labels kept for 10 asset(s), 3 without: "
+            f"then run `rigbench label {out}`") in line
     now = _labels(out)
     assert {a: v for a, v in now.items() if a in labelled} == labelled
     assert sum(lab is None for lab, _ in now.values()) == 3
