@@ -58,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     (``rigbench: interrupted``) and status 130 / 143 (``rigbench.interrupts``).
     """
     import signal
+    import threading
 
     from . import interrupts
 
@@ -66,9 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(argv, interrupts)
     finally:  # main() called from Python (tests, notebooks) leaves the caller's handlers as they were
-        for sig, handler in previous.items():
-            if handler is not None:
-                signal.signal(sig, handler)
+        if threading.current_thread() is threading.main_thread():
+            for sig, handler in previous.items():
+                if handler is not None:
+                    signal.signal(sig, handler)
 
 
 def _run(argv: list[str] | None, interrupts) -> int:
