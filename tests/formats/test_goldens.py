@@ -11,63 +11,19 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-import numpy as np
 import pytest
 
-import rigbench
-from tests.conftest import CORPUS, goldens
+from tests.conftest import goldens
+from tests.formats.goldens_util import load_and_compare
 
 OK = [g for g in goldens() if g["ok"]]
-
-
-def compare(asset: rigbench.RiggedAsset, golden: dict) -> list[str]:
-    """Problems with ``asset`` against ``golden``; empty when it matches."""
-    sk = asset.skeleton
-    index = {}
-    for k, name in enumerate(sk.names):
-        index.setdefault(name, k)
-    gj = golden["joints"]
-    matched = [n for n in gj if n in index]
-    problems = []
-    if len(matched) < 0.95 * len(gj):
-        missing = [n for n in gj if n not in index][:5]
-        problems.append(f"names cover {len(matched)}/{len(gj)} golden joints (missing e.g. {missing})")
-    lo, hi = np.asarray(golden["mesh_bbox"][0]), np.asarray(golden["mesh_bbox"][1])
-    extent = float((hi - lo).max())
-    if matched:
-        ours = sk.joints[[index[n] for n in matched]]
-        theirs = np.asarray([gj[n] for n in matched])
-        err = np.linalg.norm(ours - theirs, axis=1)
-        worst = int(err.argmax())
-        if err[worst] > 1e-3 * extent:
-            problems.append(
-                f"max joint error {err[worst]:.4g} m at {matched[worst]!r} "
-                f"(limit {1e-3 * extent:.3g}; ours {ours[worst].round(4).tolist()}, "
-                f"golden {theirs[worst].round(4).tolist()})"
-            )
-    golden_names = set(gj)
-    bad_parents = []
-    for name in matched:
-        k = sk.parents[index[name]]
-        while k >= 0 and sk.names[k] not in golden_names:
-            k = sk.parents[k]
-        ours_parent = None if k < 0 else sk.names[k]
-        if ours_parent != golden["parents"].get(name):
-            bad_parents.append((name, ours_parent, golden["parents"].get(name)))
-    if bad_parents:
-        problems.append(f"{len(bad_parents)} parents differ, e.g. (joint, ours, golden) {bad_parents[:3]}")
-    return problems
 
 
 def run_format(fmt: str) -> tuple[int, dict[str, list[str]]]:
     failures: dict[str, list[str]] = {}
     cases = [g for g in OK if g["format"] == fmt]
     for g in cases:
-        try:
-            assets = rigbench.load(CORPUS / g["corpus_path"])
-            problems = compare(assets[0], g)
-        except rigbench.RigbenchError as err:
-            problems = [f"load failed: {err}"]
+        problems = load_and_compare(g)
         if problems:
             failures[g["corpus_path"]] = problems
     return len(cases), failures
