@@ -96,8 +96,8 @@ def test_bad_inputs_typed_in_process(tmp_path, name):
     assert str(p) in str(info.value)
 
 
-def test_draco_file_rejected_with_reason(corpus):
+def test_draco_file_now_loads(corpus):
+    # It was rejected ("no decoder") before Draco decoding; now it is a normal asset.
     path = corpus / "bad" / "Astronaut_BarbaraTheBee-transformed.glb"
     res = cli(path)
-    assert res.returncode == 1
-    assert "KHR_draco_mesh_compression" in res.stderr
+    assert res.returncode == 0, res.stderr

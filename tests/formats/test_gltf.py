@@ -393,20 +393,24 @@ def test_missing_external_buffer(tmp_path):
     raises_fast(tmp_path / "a.gltf", CorruptFileError, "gone.bin")
 
 
-def test_draco_required_is_refused(corpus, tmp_path):
-    raises_fast(corpus / "bad/Astronaut_BarbaraTheBee-transformed.glb", UnsupportedFeatureError,
-                "KHR_draco_mesh_compression", "no decoder")
+def test_draco_corpus_file_now_decodes(corpus):
+    # Was refused ("no decoder") before the Draco decoder was a dependency.
+    asset = rigbench.load(corpus / "bad/Astronaut_BarbaraTheBee-transformed.glb")[0]
+    assert len(asset.vertices) > 1000 and asset.skin is not None
+
+
+def test_meshopt_required_without_compressed_views_reads_plain(tmp_path):
     g = two_joint({}, [np.eye(4), translate(0, -1, 0)])
     g.doc["extensionsRequired"] = g.doc["extensionsUsed"] = ["EXT_meshopt_compression"]
-    raises_fast(g.write_glb(tmp_path / "m.glb"), UnsupportedFeatureError, "EXT_meshopt_compression")
+    assert rigbench.load(g.write_glb(tmp_path / "m.glb"))[0].skeleton.names == ("hip", "knee")
 
 
-def test_draco_primitive_without_fallback_data(tmp_path):
+def test_draco_primitive_with_a_non_draco_stream(tmp_path):
     g = two_joint({}, [np.eye(4), translate(0, -1, 0)])
     prim = g.doc["meshes"][0]["primitives"][0]
     prim["extensions"] = {"KHR_draco_mesh_compression": {"bufferView": 0, "attributes": {"POSITION": 0}}}
     del g.doc["accessors"][prim["attributes"]["POSITION"]]["bufferView"]
-    raises_fast(g.write_gltf(tmp_path / "a.gltf"), UnsupportedFeatureError, "draco")
+    raises_fast(g.write_gltf(tmp_path / "a.gltf"), CorruptFileError, "Draco")
 
 
 def test_other_bad_inputs(tmp_path):

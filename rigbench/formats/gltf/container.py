@@ -14,25 +14,22 @@ import base64
 import binascii
 import json
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 
 from ...errors import CorruptFileError, UnsupportedFeatureError, UnsupportedFormatError
+from .compressed import MESHOPT, decode_meshopt_view
 
-__all__ = ["COMPRESSION_EXTENSIONS", "Document", "parse"]
+__all__ = ["DTYPES", "SHAPES", "Document", "parse"]
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
 CHUNK_BIN = 0x004E4942
 
-# Extensions whose data rigbench cannot decode; a file that requires one has
-# no plain vertex data, and reading its placeholder accessors would give zeros.
-COMPRESSION_EXTENSIONS = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
-
-_DTYPES = {
+DTYPES = {
     5120: np.dtype("i1"),
     5121: np.dtype("u1"),
     5122: np.dtype("<i2"),
@@ -41,7 +38,7 @@ _DTYPES = {
     5126: np.dtype("<f4"),
 }
 # type -> (columns, rows); a column of a matrix starts on a 4-byte boundary.
-_SHAPES = {
+SHAPES = {
     "SCALAR": (1, 1),
     "VEC2": (1, 2),
     "VEC3": (1, 3),
@@ -57,10 +54,16 @@ _MAX_ZERO_COMPONENTS = 2**28
 
 @dataclass
 class Document:
-    """A parsed glTF: the JSON object and the bytes of each buffer (None if not loaded)."""
+    """A parsed glTF: the JSON object and the bytes of each buffer (None if not loaded).
+
+    overrides: accessor index -> decoded (count, n) array (Draco primitives);
+    views: bufferView index -> decoded bytes (meshopt views), filled on first read.
+    """
 
     json: dict
     buffers: list[bytes | memoryview | None]
+    overrides: dict[int, np.ndarray] = field(default_factory=dict)
+    views: dict[int, bytes] = field(default_factory=dict)
 
     def list(self, key: str) -> list:
         value = self.json.get(key, [])
@@ -86,6 +89,19 @@ class Document:
         """
         return _read_accessor(self, index)
 
+    def layout(self, index: object) -> tuple[np.dtype, int, int]:
+        """(component dtype, components per element, count) that accessor ``index`` declares."""
+        acc = self.item("accessors", index)
+        dtype = DTYPES.get(_key(acc.get("componentType")))
+        shape = SHAPES.get(_key(acc.get("type")))
+        if dtype is None or shape is None:
+            raise CorruptFileError(None, f"accessors[{index}] has an unknown componentType or type")
+        return dtype, shape[0] * shape[1], _int_field(acc, "count", f"accessors[{index}]")
+
+    def view_bytes(self, index: object, where: str) -> tuple[memoryview, int | None]:
+        """(bytes of bufferView ``index``, its byteStride or None), decoded and bounds checked."""
+        return _view_bytes(self, index, where)
+
 
 def parse(path: Path, data: bytes) -> Document:
     """Split GLB or JSON glTF bytes into a ``Document`` with its buffers loaded."""
@@ -102,11 +118,6 @@ def parse(path: Path, data: bytes) -> Document:
     version = str(asset.get("version", "2.0")) if isinstance(asset, dict) else "2.0"
     if not version.startswith("2"):
         raise UnsupportedFeatureError(None, f"glTF version {version!r} (only 2.x is supported)")
-    required = doc_json.get("extensionsRequired")
-    required = required if isinstance(required, list) else []
-    for ext in COMPRESSION_EXTENSIONS:
-        if ext in required:
-            raise UnsupportedFeatureError(None, f"requires {ext} and no decoder for it is installed")
     doc = Document(doc_json, [])
     doc.buffers = [_load_buffer(path, k, b, bin_chunk) for k, b in enumerate(doc.list("buffers"))]
     return doc
@@ -162,8 +173,8 @@ def _load_buffer(path: Path, k: int, buf: object, bin_chunk: memoryview | None) 
     uri = buf.get("uri")
     if uri is None:
         ext = (buf.get("extensions") or {})
-        if any((ext.get(e) or {}).get("fallback") for e in COMPRESSION_EXTENSIONS):
-            return None  # a placeholder for meshopt data: reading it is refused later
+        if any((ext.get(e) or {}).get("fallback") for e in MESHOPT):
+            return None  # a placeholder for meshopt data: its views are decoded from another buffer
         if k != 0 or bin_chunk is None:
             raise CorruptFileError(None, f"buffers[{k}] has no uri and there is no GLB BIN chunk for it")
         data = bin_chunk
@@ -212,16 +223,23 @@ def _view_bytes(doc: Document, index: object, where: str) -> tuple[memoryview, i
     """(bytes of bufferView ``index``, its byteStride or None), bounds checked."""
     view = doc.item("bufferViews", index)
     name = f"bufferViews[{index}]"
+    ext = next(((view.get("extensions") or {}).get(e) for e in MESHOPT if e in (view.get("extensions") or {})), None)
+    if ext is not None:
+        # The plain bytes exist only compressed: decode once, keep for later accessors.
+        if index not in doc.views:
+            if not isinstance(ext, dict):
+                raise CorruptFileError(None, f"{name} meshopt extension is not an object")
+            doc.views[index] = decode_meshopt_view(view, ext, doc.buffers, name)
+        stride = view.get("byteStride") or ext.get("byteStride")
+        return memoryview(doc.views[index]), stride
     b = _int_field(view, "buffer", name)
     if b >= len(doc.buffers):
         raise CorruptFileError(None, f"{name}.buffer {b} out of range [0, {len(doc.buffers)})")
     buf = doc.buffers[b]
     if buf is None:
-        # Only meshopt fallback buffers are left unloaded: their data exists
-        # only in compressed form.
-        raise UnsupportedFeatureError(
-            None, f"{where} reads meshopt-compressed buffer {b} and no decoder is installed"
-        )
+        # Only meshopt fallback buffers are left unloaded: a view of one
+        # without the extension has no data anywhere.
+        raise CorruptFileError(None, f"{where} reads meshopt fallback buffer {b} through a plain bufferView")
     offset = _int_field(view, "byteOffset", name, 0)
     length = _int_field(view, "byteLength", name)
     if offset + length > len(buf):
@@ -261,15 +279,17 @@ def _strided(raw: memoryview, offset: int, stride: int | None, count: int, dtype
 def _read_accessor(doc: Document, index: object) -> np.ndarray:
     acc = doc.item("accessors", index)
     where = f"accessors[{index}]"
-    dtype = _DTYPES.get(_key(acc.get("componentType")))
+    dtype = DTYPES.get(_key(acc.get("componentType")))
     if dtype is None:
         raise CorruptFileError(None, f"{where}.componentType {acc.get('componentType')!r} is not a glTF type")
-    shape = _SHAPES.get(_key(acc.get("type")))
+    shape = SHAPES.get(_key(acc.get("type")))
     if shape is None:
         raise CorruptFileError(None, f"{where}.type {acc.get('type')!r} is not a glTF type")
     cols, rows = shape
     count = _int_field(acc, "count", where)
-    if "bufferView" in acc:
+    if _key(index) in doc.overrides:
+        values = doc.overrides[index].copy()
+    elif "bufferView" in acc:
         raw, stride = _view_bytes(doc, acc["bufferView"], where)
         values = _strided(raw, _int_field(acc, "byteOffset", where, 0), stride, count, dtype, cols, rows, where)
     else:
@@ -294,7 +314,7 @@ def _apply_sparse(doc: Document, sparse: object, values: np.ndarray, dtype: np.d
     idx_spec, val_spec = sparse.get("indices"), sparse.get("values")
     if not isinstance(idx_spec, dict) or not isinstance(val_spec, dict):
         raise CorruptFileError(None, f"{where}.sparse lacks indices or values")
-    idx_dtype = _DTYPES.get(_key(idx_spec.get("componentType")))
+    idx_dtype = DTYPES.get(_key(idx_spec.get("componentType")))
     if idx_dtype is None or idx_dtype.kind != "u":
         raise CorruptFileError(None, f"{where}.sparse.indices.componentType {idx_spec.get('componentType')!r}")
     raw, _ = _view_bytes(doc, idx_spec.get("bufferView"), f"{where}.sparse.indices")

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import CorruptFileError, NonFiniteError, UnsupportedFeatureError
+from ...errors import CorruptFileError, NonFiniteError
+from .compressed import DRACO, decode_draco_primitive
 from .container import Document
 
 __all__ = ["MeshData", "read_mesh", "triangles"]
@@ -80,18 +81,10 @@ def _influences(doc: Document, attrs: dict, n: int, where: str,
     return np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
 
 
-def _check_draco(doc: Document, prim: dict, where: str) -> None:
-    """Refuse a Draco primitive whose plain accessors carry no data (they would read as zeros)."""
-    if "KHR_draco_mesh_compression" not in (prim.get("extensions") or {}):
-        return
-    for index in [*prim.get("attributes", {}).values(), prim.get("indices")]:
-        if index is None:
-            continue
-        acc = doc.item("accessors", index)
-        if "bufferView" not in acc and "sparse" not in acc:
-            raise UnsupportedFeatureError(
-                None, f"{where} is KHR_draco_mesh_compression-compressed and no decoder is installed"
-            )
+def _decode(doc: Document, prim: dict, where: str) -> None:
+    """Decode a Draco primitive's accessors (KHR_draco_mesh_compression) before they are read."""
+    if DRACO in (prim.get("extensions") or {}):
+        decode_draco_primitive(doc, prim, where)
 
 
 def read_mesh(doc: Document, mesh_index: int, warnings: list[str]) -> MeshData:
@@ -110,7 +103,7 @@ def read_mesh(doc: Document, mesh_index: int, warnings: list[str]) -> MeshData:
             kind = _MODE_NAMES.get(mode, f"mode {mode!r}") if isinstance(mode, int) else f"mode {mode!r}"
             warnings.append(f"{where}: {kind} primitive skipped")
             continue
-        _check_draco(doc, prim, where)
+        _decode(doc, prim, where)
         attrs = prim["attributes"]
         if "POSITION" not in attrs:
             warnings.append(f"{where}: no POSITION, skipped")

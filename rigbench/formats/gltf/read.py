@@ -21,7 +21,15 @@ from ...errors import CorruptFileError, EmptyAssetError, LoadError
 from ...skeleton import RiggedAsset, Skeleton, SkinWeights, apply_matrix, topological_order
 from .container import Document, parse
 from .mesh import MeshData, read_mesh
-from .scene import bind_frame, group_skins, nearest_joint_ancestor, node_name, node_parents, world_transforms
+from .scene import (
+    bind_frame,
+    dequantization,
+    group_skins,
+    nearest_joint_ancestor,
+    node_name,
+    node_parents,
+    world_transforms,
+)
 
 __all__ = ["load"]
 
@@ -77,10 +85,17 @@ class _Skin:
         if not np.isfinite(ibm).all() or (np.abs(det) < 1e-30).any():
             k = int(np.flatnonzero(~np.isfinite(det) | (np.abs(det) < 1e-30))[0])
             raise CorruptFileError(None, f"skins[{s}] inverse bind matrix of joint {k} is singular or non-finite")
-        local = np.linalg.inv(ibm)[:, :3, 3]
+        inv_ibm = np.linalg.inv(ibm)
+        quantized = "KHR_mesh_quantization" in (doc.json.get("extensionsUsed") or [])
+        dq, dq_why = dequantization(inv_ibm, world[joints], mesh_world, quantized)
+        if dq is not None:
+            inv_ibm = dq @ inv_ibm
+        local = inv_ibm[:, :3, 3]
         self.frame, why = bind_frame(local, current, mesh_world)
+        if dq is not None:
+            self.frame, why = self.frame @ dq, f"{why}; {dq_why}"
         self.posed = None
-        self.bind = apply_matrix(self.frame, local)
+        self.bind = apply_matrix(self.frame if dq is None else self.frame @ np.linalg.inv(dq), local)
         self.why = why
         if len(users) > 1 and any(np.abs(world[u] - world[users[0]]).max() > 1e-6 for u in users[1:]):
             self.why += f" (of node {users[0]}; its other mesh nodes' transforms differ and are ignored)"

@@ -182,3 +182,33 @@ def bind_frame(bind_local: np.ndarray, current: np.ndarray, mesh_world: np.ndarr
     if _coincide(bind_local, current, extent) and not _coincide(with_it, current, extent):
         return np.eye(4), "mesh node transform ignored: bind joints already match the scene pose without it"
     return mesh_world, "placed by the mesh node's world transform"
+
+
+def dequantization(bind_local: np.ndarray, posed: np.ndarray, mesh_world: np.ndarray | None,
+                   quantized: bool) -> tuple[np.ndarray | None, str]:
+    """(4, 4) dequantization folded into a skin's IBMs by KHR_mesh_quantization, or None.
+
+    bind_local: (J, 4, 4) inv(IBM) of each joint; posed: (J, 4, 4) the
+    joints' world matrices in the scene's pose. A quantizer that stores
+    integer positions for a skinned mesh moves the dequantization ``Q``
+    (scale and offset) into the IBMs: inv(IBM') = inv(Q) inv(IBM), so every
+    joint's bind matrix carries the same uniform scale 1/q. ``Q`` is then
+    recovered from the joints that sit at their bind pose in the scene
+    (M^-1 posed_j = Q inv(IBM'_j)): the largest group of joints that agree.
+    """
+    if not quantized or not len(bind_local):
+        return None, ""
+    scales = np.linalg.svd(bind_local[:, :3, :3], compute_uv=False)
+    s = float(np.median(scales))
+    if abs(s - 1.0) < 1e-3 or np.abs(scales - s).max() > 1e-3 * s:
+        return None, ""
+    m = np.eye(4) if mesh_world is None else mesh_world
+    q = np.linalg.inv(m) @ posed @ np.linalg.inv(bind_local)  # (J, 4, 4), all equal at the bind pose
+    scale = float(np.median(np.linalg.svd(q[:, :3, :3], compute_uv=False)))
+    tol = 1e-4 * max(1.0, float(np.abs(q[:, :3, 3]).max()), scale)
+    flat = q.reshape(len(q), 16)
+    agree = (np.abs(flat[:, None, :] - flat[None, :, :]).max(-1) <= tol).sum(1)
+    best = int(agree.argmax())
+    why = (f"KHR_mesh_quantization: dequantization (scale {scale:.6g}) recovered from the IBMs and "
+           f"{int(agree[best])}/{len(q)} joints at their bind pose")
+    return q[best], why
