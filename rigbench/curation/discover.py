@@ -2,9 +2,15 @@
 
 Every file under the raw root ends up either as an ``Input`` (something a
 loader should try) or as a ``Skipped`` entry with a status and a reason
-(``not_an_asset`` for textures, archives, documents, companions of a
-RigNet pair; ``failed`` for broken symlinks and unreadable files), so the
-manifest can list every file and nothing is silently ignored.
+(``not_an_asset`` for textures, documents, companions of a RigNet pair;
+``failed`` for broken symlinks and unreadable files; ``rejected`` for an
+archive that cannot be opened and for unsafe, encrypted or bomb members),
+so the manifest can list every file and nothing is silently ignored.
+
+Archives (``.zip``, ``.tar``, ``.tar.gz``, ``.tgz``, ``.7z``) are opened in
+memory and their members discovered like files, named
+``archive.zip!/inner/path`` (formats/archive.py); other compressed files
+(``.rar``, a lone ``.gz``) are listed as ``archive`` and not unpacked.
 
 Formats come from the extension *and* the first bytes: a file whose content
 is a known asset format different from its name (a GLB named ``.fbx``) is
@@ -20,6 +26,8 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import LoadError
+from ..formats.archive import SEP, is_archive, list_members, member_heads
 from ..formats.reading import loaders
 
 __all__ = ["Discovery", "Input", "Skipped", "discover", "sniff"]
@@ -64,7 +72,7 @@ class Skipped:
     """A file (or directory entry) that is not loaded, with why."""
 
     path: str
-    status: str  # "not_an_asset" | "failed"
+    status: str  # "not_an_asset" | "failed" | "rejected" (a bad archive or archive member)
     reason: str
     detail: str
 
@@ -183,6 +191,64 @@ def _walk(root: Path, exclude: set[tuple[int, int]], out: Discovery) -> list[tup
     return files
 
 
+def _archive_entries(rel: str, path: Path, out: Discovery) -> list[tuple[str, str, bytes]]:
+    """The members of archive ``path`` as (rel, path to open, first bytes); problems go to ``out.skipped``.
+
+    An archive that cannot be opened is one ``rejected`` entry; each unsafe,
+    encrypted or bomb member is one ``rejected`` entry of its own.
+    """
+    try:
+        members = list_members(path)
+    except LoadError as err:
+        out.skipped.append(Skipped(rel, "rejected", "corrupt_archive", err.reason))
+        return []
+    if not members:
+        out.skipped.append(Skipped(rel, "not_an_asset", "archive", "archive with no files"))
+        return []
+    good = []
+    for m in members:
+        inner = f"{rel}{SEP}{m.name}"
+        if m.problem is not None:
+            out.skipped.append(Skipped(inner, "rejected", m.problem[0], m.problem[1]))
+        else:
+            good.append(m.name)
+    heads = member_heads(path, good, _HEAD_BYTES)
+    return [(f"{rel}{SEP}{name}", f"{path}{SEP}{name}", heads.get(name, b"")) for name in good]
+
+
+def _classify(rel: str, abspath: str, head: bytes, by_rel: set[str], table: dict[str, str], out: Discovery) -> None:
+    """Add file ``rel`` to ``out`` as an input or a skipped entry, by its name and first bytes."""
+    name = rel.rsplit("/", 1)[-1]
+    ext_fmt = _ext_format(name, table)
+    content_fmt, other = sniff(head, name)
+    if ext_fmt == "rignet":
+        if rel.lower().endswith(RIG_SUFFIX):
+            obj = rel[: -len(RIG_SUFFIX)] + ".obj"
+            if obj in by_rel:
+                out.skipped.append(Skipped(rel, "not_an_asset", "companion", f"rig file of the RigNet pair {obj}"))
+                return
+            out.inputs.append(Input(rel, abspath, "rignet", note="rig file without an OBJ mesh"))
+        else:
+            rig = rel[: -len(Path(name).suffix)] + RIG_SUFFIX
+            out.inputs.append(Input(rel, abspath, "rignet", companions=(rig,) if rig in by_rel else ()))
+        return
+    if content_fmt is not None and content_fmt != ext_fmt:
+        named = f"named {Path(name).suffix or 'without extension'}"
+        out.inputs.append(Input(rel, abspath, content_fmt, by_content=True,
+                                note=f"{named} but its content is {content_fmt}: loaded as {content_fmt}"))
+    elif ext_fmt is not None:
+        out.inputs.append(Input(rel, abspath, ext_fmt))
+    else:
+        kind = other or _kind_by_ext(name)
+        if kind == "archive" and SEP in rel:
+            out.skipped.append(Skipped(rel, "not_an_asset", "archive", "archive inside an archive (not unpacked)"))
+            return
+        detail = {"texture": "image file", "archive": "archive (not unpacked)", "buffer": "binary buffer",
+                  "material": "material library", "data": "data file", "document": "text or document file"}.get(
+            kind, f"not a supported asset type ({Path(name).suffix or 'no extension'})")
+        out.skipped.append(Skipped(rel, "not_an_asset", kind, detail))
+
+
 def discover(raw: str | Path, *, exclude: list[Path] | tuple[Path, ...] = ()) -> Discovery:
     """Walk ``raw`` recursively and classify every file.
 
@@ -201,39 +267,21 @@ def discover(raw: str | Path, *, exclude: list[Path] | tuple[Path, ...] = ()) ->
         except OSError:
             pass
     files = _walk(root, excluded, out)
-    by_rel = {rel for rel, _ in files}
+    entries: list[tuple[str, str, bytes]] = []  # (rel, path to open, first bytes)
     for rel, path in files:
+        if is_archive(path.name):
+            entries.extend(_archive_entries(rel, path, out))
+            continue
         try:
             with open(path, "rb") as fh:
                 head = fh.read(_HEAD_BYTES)
         except OSError as err:
             out.skipped.append(Skipped(rel, "failed", "unreadable", f"cannot read: {err.strerror or err}"))
             continue
-        ext_fmt = _ext_format(path.name, table)
-        content_fmt, other = sniff(head, path.name)
-        if ext_fmt == "rignet":
-            if rel.lower().endswith(RIG_SUFFIX):
-                obj = rel[: -len(RIG_SUFFIX)] + ".obj"
-                if obj in by_rel:
-                    out.skipped.append(Skipped(rel, "not_an_asset", "companion", f"rig file of the RigNet pair {obj}"))
-                    continue
-                out.inputs.append(Input(rel, str(path), "rignet", note="rig file without an OBJ mesh"))
-            else:
-                rig = rel[: -len(Path(rel).suffix)] + RIG_SUFFIX
-                out.inputs.append(Input(rel, str(path), "rignet", companions=(rig,) if rig in by_rel else ()))
-            continue
-        if content_fmt is not None and content_fmt != ext_fmt:
-            named = f"named {Path(rel).suffix or 'without extension'}"
-            out.inputs.append(Input(rel, str(path), content_fmt, by_content=True,
-                                    note=f"{named} but its content is {content_fmt}: loaded as {content_fmt}"))
-        elif ext_fmt is not None:
-            out.inputs.append(Input(rel, str(path), ext_fmt))
-        else:
-            kind = other or _kind_by_ext(path.name)
-            detail = {"texture": "image file", "archive": "archive (not unpacked)", "buffer": "binary buffer",
-                      "material": "material library", "data": "data file", "document": "text or document file"}.get(
-                kind, f"not a supported asset type ({Path(rel).suffix or 'no extension'})")
-            out.skipped.append(Skipped(rel, "not_an_asset", kind, detail))
+        entries.append((rel, str(path), head))
+    by_rel = {rel for rel, _, _ in entries}
+    for rel, abspath, head in entries:
+        _classify(rel, abspath, head, by_rel, table, out)
     out.inputs.sort(key=lambda i: i.path)
     out.skipped.sort(key=lambda s: s.path)
     return out

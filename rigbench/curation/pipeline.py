@@ -26,7 +26,8 @@ import pyarrow as pa
 
 from ..dataset.reader import dataset_lock
 from ..dataset.shards import ShardStream, write_index, write_manifest, write_shards
-from ..errors import RigbenchError
+from ..errors import LoadError, RigbenchError
+from ..formats.archive import read_member, split_member
 from ..schema import STATUSES
 from .cache import ResultCache
 from .discover import Discovery, Input, discover
@@ -94,6 +95,13 @@ def _hash_input(item: Input) -> str:
         # RigNet pairs: the rig file's bytes, then the OBJ's (the loader's asset id).
         paths = [Path(item.abspath).parent / Path(c).name for c in item.companions] + paths
     for p in paths:
+        member = split_member(p)
+        if member is not None:  # an archive member: its bytes, read in memory
+            try:
+                digest.update(read_member(*member))
+            except LoadError as err:
+                raise OSError(err.reason) from err
+            continue
         with open(p, "rb") as fh:
             for block in iter(lambda: fh.read(1 << 20), b""):
                 digest.update(block)

@@ -114,9 +114,10 @@ def _load(task: FileTask, config: WorkConfig) -> list:
     if task.by_content:
         # The name says one format, the bytes another: ask the loader of the
         # content directly (the loader table dispatches by name).
+        from ..formats.reading import loader_module, read_input
+
         path = Path(task.abspath)
-        data = path.read_bytes()
-        from ..formats.reading import loader_module
+        data = read_input(path)  # a file or an archive member
 
         module = loader_module(task.format)
         try:

@@ -15,8 +15,9 @@ from pathlib import Path
 from ..constants import TOL
 from ..errors import CorruptFileError, LoadError, RigbenchError, UnsupportedFormatError
 from ..skeleton import RiggedAsset
+from .archive import is_archive, read_member, split_member
 
-__all__ = ["asset_id_of", "load", "loader_module", "loaders"]
+__all__ = ["asset_id_of", "load", "loader_module", "loaders", "read_input"]
 
 # suffix -> (format name, module). Compound suffixes are matched first.
 _TABLE: dict[str, tuple[str, str]] = {
@@ -50,6 +51,9 @@ def _entry(path: Path) -> tuple[str, str]:
         if name.endswith(suffix):
             return _TABLE[suffix]
     supported = ", ".join(sorted(_TABLE))
+    if is_archive(name):
+        raise UnsupportedFormatError(path, f"an archive: load a member as '{path.name}!/inner/path' "
+                                           "(curate opens archives itself)")
     raise UnsupportedFormatError(path, f"unsupported file type {path.suffix!r} (supported: {supported})")
 
 
@@ -58,28 +62,43 @@ def asset_id_of(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def read_input(path: Path) -> bytes:
+    """The bytes of a file, or of an archive member named ``archive.zip!/inner/path``.
+
+    Raises ``LoadError`` naming ``path`` (missing, not a file, too large,
+    unreadable, empty; the archive's own reasons for a member).
+    """
+    member = split_member(path)
+    if member is not None:
+        data = read_member(*member)
+    else:
+        if not path.is_file():
+            raise LoadError(path, "no such file" if not path.exists() else "not a regular file")
+        try:
+            size = path.stat().st_size
+            if size > TOL.max_file_bytes:
+                raise LoadError(path, f"file is {size} bytes, over the {TOL.max_file_bytes}-byte limit")
+            data = path.read_bytes()
+        except OSError as err:
+            raise LoadError(path, f"cannot read: {err.strerror or err}") from err
+    if not data:
+        raise CorruptFileError(path, "empty file")
+    return data
+
+
 def load(path: str | Path, *, source: str | None = None) -> list[RiggedAsset]:
     """Load every rigged asset in ``path``.
 
     Returns a list of ``RiggedAsset`` in the canonical frame (Y up, metres,
-    world-space bind pose). ``source`` overrides the recorded source path
+    world-space bind pose). ``path`` may name an archive member,
+    ``archive.zip!/inner/model.fbx`` (read in memory). ``source`` overrides the recorded source path
     (datasets record it relative to the raw root). Raises a ``LoadError``
     subclass naming the file and the reason for anything that is not a
     readable rigged asset; no other exception escapes for bad input.
     """
     path = Path(path)
     fmt, module_name = _entry(path)
-    if not path.is_file():
-        raise LoadError(path, "no such file" if not path.exists() else "not a regular file")
-    try:
-        size = path.stat().st_size
-        if size > TOL.max_file_bytes:
-            raise LoadError(path, f"file is {size} bytes, over the {TOL.max_file_bytes}-byte limit")
-        data = path.read_bytes()
-    except OSError as err:
-        raise LoadError(path, f"cannot read: {err.strerror or err}") from err
-    if not data:
-        raise CorruptFileError(path, "empty file")
+    data = read_input(path)
     try:
         module = importlib.import_module(f"{__package__}.{module_name}")
         assets = module.load(path, data, asset_id_of(data))

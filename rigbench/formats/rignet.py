@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import CorruptFileError, EmptyAssetError, InvalidSkeletonError, LoadError
 from ..skeleton import RiggedAsset, Skeleton, SkinWeights
+from .archive import sibling_bytes
 
 __all__ = ["load", "pair_paths", "parse_obj", "parse_rig", "save_rignet"]
 
@@ -42,7 +43,7 @@ def pair_paths(path: Path) -> tuple[Path, Path]:
 
 def _read(path: Path, what: str) -> bytes:
     try:
-        return path.read_bytes()
+        return sibling_bytes(path, path.name)  # a file, or a member of the same archive
     except FileNotFoundError as err:
         raise EmptyAssetError(path, f"no {what} {path.name} next to it") from err
     except OSError as err:

@@ -21,7 +21,8 @@ def make_tree(root):
     (root / "truncated.glb").write_bytes(GLB_HEAD[:10])
     (root / "empty.usda").write_bytes(b"")
     (root / "tex.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(8))
-    (root / "pack.zip").write_bytes(b"PK\x03\x04" + bytes(20))
+    (root / "pack.zip").write_bytes(b"PK\x03\x04" + bytes(20))  # a broken zip: opened, rejected
+    (root / "pack.rar").write_bytes(b"Rar!\x1a\x07\x00" + bytes(20))  # not a kind rigbench opens
     (root / "weird.dat").write_bytes(b"Kaydara FBX Binary  \x00\x1a\x00")  # an FBX without its extension
     (root / "sub" / "deeper" / "notes.md").write_text("hello")
     (root / "sub" / "cat.obj").write_text("v 0 0 0\n")
@@ -46,13 +47,38 @@ def test_every_file_is_an_input_or_skipped_with_a_reason(tmp_path):
     assert reasons == {
         "alias": ("not_an_asset", "duplicate_directory"),
         "broken.fbx": ("failed", "broken_symlink"),
-        "pack.zip": ("not_an_asset", "archive"),
+        "pack.rar": ("not_an_asset", "archive"),
+        "pack.zip": ("rejected", "corrupt_archive"),
         "sub/cat_rig.txt": ("not_an_asset", "companion"),
         "sub/deeper/notes.md": ("not_an_asset", "document"),
         "sub/loop": ("not_an_asset", "symlink_loop"),
         "tex.png": ("not_an_asset", "texture"),
     }
     assert [i.path for i in d.inputs] == sorted(inputs)
+
+
+def test_archive_members_are_discovered_like_files(tmp_path):
+    import zipfile
+
+    inner = tmp_path / "inner.zip"
+    with zipfile.ZipFile(inner, "w") as zf:
+        zf.writestr("x.glb", GLB_HEAD)
+    with zipfile.ZipFile(tmp_path / "pack.zip", "w") as zf:
+        zf.writestr("chars/a.glb", GLB_HEAD)
+        zf.writestr("chars/a.png", b"\x89PNG\r\n\x1a\n" + bytes(8))
+        zf.writestr("chars/b.fbx", GLB_HEAD)  # by content, as on disk
+        zf.writestr("rig/cat.obj", "v 0 0 0\n")
+        zf.writestr("rig/cat_rig.txt", "joints a 0 0 0\nroot a\n")
+        zf.writestr("nested.zip", inner.read_bytes())
+    inner.unlink()
+    d = discover(tmp_path)
+    inputs = {i.path: i for i in d.inputs}
+    assert set(inputs) == {"pack.zip!/chars/a.glb", "pack.zip!/chars/b.fbx", "pack.zip!/rig/cat.obj"}
+    assert inputs["pack.zip!/chars/a.glb"].abspath == f"{tmp_path}/pack.zip!/chars/a.glb"
+    assert inputs["pack.zip!/chars/b.fbx"].format == "gltf" and inputs["pack.zip!/chars/b.fbx"].by_content
+    assert inputs["pack.zip!/rig/cat.obj"].companions == ("pack.zip!/rig/cat_rig.txt",)
+    assert {s.path: s.reason for s in d.skipped} == {
+        "pack.zip!/chars/a.png": "texture", "pack.zip!/nested.zip": "archive", "pack.zip!/rig/cat_rig.txt": "companion"}
 
 
 def test_output_folder_inside_raw_is_not_walked(tmp_path):

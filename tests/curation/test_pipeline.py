@@ -22,14 +22,14 @@ from rigbench.schema import MANIFEST_SCHEMA, SHARD_SCHEMA
 from tests.conftest import CORPUS
 
 # A small cross-section of the corpus: accepted files of every format and
-# rejections of several kinds (too few joints, several trees, Draco, no mesh).
+# rejections of several kinds (too few joints, several trees, no mesh).
 SUBSET = {
     "khronos/CesiumMan.glb": ("accepted", None),
     "khronos/RiggedFigure.glb": ("accepted", None),
     "khronos/RiggedSimple.glb": ("rejected", "too_few_joints"),
     "quaternius-fbx/Easy_Animated_Enemy_Pack_-_Jan_2019/Spider.fbx": ("accepted", None),
     "quaternius-glb/animals_pack/Wolf.glb": ("rejected", "multiple_roots"),
-    "bad/Astronaut_BarbaraTheBee-transformed.glb": ("rejected", "unsupported_feature"),
+    "bad/Astronaut_BarbaraTheBee-transformed.glb": ("accepted", None),  # Draco: decoded since issue 15
     "openusd/testUsdImagingGLSkeleton__skeleton.usda": ("rejected", "no_mesh"),
     "usd-wg/RiggedFigure.usdz": ("accepted", None),
     "ufbx/maya_kenney_character_7700_binary.fbx": ("accepted", None),
@@ -103,7 +103,7 @@ def test_shards_follow_the_layout_contract(curated):
     table = ds.table()
     assert table.schema.equals(SHARD_SCHEMA, check_metadata=True)
     ids = table.column("asset_id").to_pylist()
-    assert ids == sorted(ids) and len(ids) == 6 == ds.counts["accepted"]  # 5 of SUBSET + the disguised GLB
+    assert ids == sorted(ids) and len(ids) == 7 == ds.counts["accepted"]  # 6 of SUBSET + the disguised GLB
     rows = manifest(out)
     accepted = {p for p, r in rows.items() if r["status"] == "accepted"}
     assert set(table.column("source").to_pylist()) == accepted
@@ -127,9 +127,9 @@ def test_shards_open_in_duckdb_and_datasets_with_no_glue(curated, tmp_path):
     datasets = pytest.importorskip("datasets")
     pattern = str(out / "shards" / "*.parquet")
     got = dict(duckdb.sql(f"SELECT category, count(*) FROM '{pattern}' GROUP BY category").fetchall())
-    assert sum(got.values()) == 6
+    assert sum(got.values()) == 7
     ds = datasets.load_dataset("parquet", data_files=pattern, split="train", cache_dir=str(tmp_path))
-    assert ds.num_rows == 6 and len(ds[0]["points"]) == 8192 and len(ds[0]["points"][0]) == 3
+    assert ds.num_rows == 7 and len(ds[0]["points"]) == 8192 and len(ds[0]["points"][0]) == 3
 
 
 def test_rerun_reuses_the_cache_and_option_changes_invalidate_it(curated, tmp_path):

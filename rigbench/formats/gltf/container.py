@@ -21,6 +21,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from ...errors import CorruptFileError, UnsupportedFeatureError, UnsupportedFormatError
+from ..archive import sibling_bytes
 from .compressed import MESHOPT, decode_meshopt_view
 
 __all__ = ["DTYPES", "SHAPES", "Document", "parse"]
@@ -198,9 +199,9 @@ def _load_buffer(path: Path, k: int, buf: object, bin_chunk: memoryview | None) 
 def _read_external(path: Path, k: int, uri: str) -> bytes:
     if "://" in uri or uri.startswith(("/", "\\")):
         raise UnsupportedFeatureError(None, f"buffers[{k}] uri {uri!r} is not a relative file path")
-    file = path.parent / unquote(uri)
     try:
-        return file.read_bytes()
+        # Next to the file on disk, or inside the same archive for a member.
+        return sibling_bytes(path, unquote(uri))
     except FileNotFoundError as err:
         raise CorruptFileError(None, f"external buffer {uri!r} not found next to the file") from err
     except OSError as err:

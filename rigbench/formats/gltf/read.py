@@ -71,6 +71,7 @@ class _Skin:
             # Identity IBMs (the spec's default) mean the mesh data is skinned
             # from the joints' current pose: that pose is the only bind pose.
             self.frame, self.posed = None, world[joints]
+            self.bind_mats = world[joints]
             self.bind = current
             self.why = "no inverseBindMatrices: joints and mesh from the current pose"
             return
@@ -92,6 +93,7 @@ class _Skin:
             inv_ibm = dq @ inv_ibm
         local = inv_ibm[:, :3, 3]
         self.frame, why = bind_frame(local, current, mesh_world)
+        self.bind_mats = self.frame @ inv_ibm  # (J, 4, 4) each joint's bind matrix in the scene
         if dq is not None:
             self.frame, why = self.frame @ dq, f"{why}; {dq_why}"
         self.posed = None
@@ -117,26 +119,57 @@ class _Skin:
         return out
 
 
+class _RigidBones:
+    """The bones of a file with no skin: the mesh-less nodes that meshes hang on, and their
+    mesh-less ancestors, bound in the scene's current pose (there is no other)."""
+
+    def __init__(self, nodes: list, parents: np.ndarray, world: np.ndarray, meshes: list[int]) -> None:
+        joints: list[int] = []
+        for u in meshes:
+            k = _bone_of(u, nodes, parents)
+            while k >= 0 and "mesh" not in nodes[k] and k not in joints:
+                joints.append(k)
+                k = int(parents[k])
+        self.index, self.joints, self.users, self.skeleton_node = -1, sorted(joints), [], None
+        self.name = "rigid bones"
+        self.bind_mats = world[self.joints]
+        self.bind = self.bind_mats[:, :3, 3]
+        self.why = "no skin: bones are the nodes that meshes hang on, in the scene's pose"
+
+
+def _bone_of(u: int, nodes: list, parents: np.ndarray) -> int:
+    """Nearest ancestor of node ``u`` that carries no mesh (-1: none)."""
+    k = int(parents[u])
+    while k >= 0 and "mesh" in nodes[k]:
+        k = int(parents[k])
+    return k
+
+
 def _load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
     doc = parse(path, data)
     nodes = doc.list("nodes")
     parents = node_parents(nodes)
     world = world_transforms(nodes, parents)
     skins = doc.list("skins")
-    if not skins:
-        raise EmptyAssetError(None, "no skin: the file has no skeleton")
     users: list[list[int]] = [[] for _ in skins]
-    unskinned = 0
+    unskinned: list[int] = []
     for k, node in enumerate(nodes):
         if "mesh" not in node:
             continue
         if "skin" not in node:
-            unskinned += 1
+            unskinned.append(k)
             continue
         s = node["skin"]
         if not isinstance(s, int) or isinstance(s, bool) or not 0 <= s < len(skins):
             raise CorruptFileError(None, f"nodes[{k}].skin {s!r} out of range [0, {len(skins)})")
         users[s].append(k)
+    if not skins:
+        # Rigid parts only: meshes hanging on bone nodes (robots, props).
+        hung = [u for u in unskinned if _bone_of(u, nodes, parents) >= 0]
+        if not hung:
+            raise EmptyAssetError(None, "no skin: the file has no skeleton and no mesh parented to a node")
+        bones = _RigidBones(nodes, parents, world, hung)
+        return [_asset(path, asset_id, doc, nodes, parents, world, [bones], [], hung)]
     loaded = [_Skin(doc, s, world, users[s]) for s in range(len(skins))]
     groups = group_skins([sk.joints for sk in loaded], [sk.skeleton_node for sk in loaded], parents)
     # One file is one asset (its id is the file's hash). Skins that skin no
@@ -150,12 +183,14 @@ def _load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         warnings.append(f"file has {len(keep)} separate skeletons (skins {keep}): joined under one root")
     if len(keep) < len(groups):
         warnings.append(f"{len(groups) - len(keep)} skeleton(s) that skin no mesh left out")
-    if unskinned:
-        warnings.append(f"{unskinned} unskinned mesh node(s) left out")
     # Skins drawn by a mesh first: their frame is known, so their bind
     # positions win for joints shared with an unused skin.
     members = sorted((loaded[s] for group in keep for s in group), key=lambda sk: not sk.users)
-    return [_asset(path, asset_id, doc, nodes, parents, world, members, warnings)]
+    is_joint = {j for sk in members for j in sk.joints}
+    hung = [u for u in unskinned if nearest_joint_ancestor(u, parents, is_joint) >= 0]
+    if len(hung) < len(unskinned):
+        warnings.append(f"{len(unskinned) - len(hung)} unskinned mesh node(s) under no joint left out")
+    return [_asset(path, asset_id, doc, nodes, parents, world, members, warnings, hung)]
 
 
 def _joint_tree(nodes: list, parents: np.ndarray, joint_nodes: list[int],
@@ -192,17 +227,21 @@ def _joint_tree(nodes: list, parents: np.ndarray, joint_nodes: list[int],
 
 
 def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.ndarray,
-           world: np.ndarray, skins: list[_Skin], warnings: list[str]) -> RiggedAsset:
+           world: np.ndarray, skins: list, warnings: list[str], rigid: list[int]) -> RiggedAsset:
+    """The asset of ``skins`` (``_Skin`` or ``_RigidBones``) plus the unskinned mesh nodes ``rigid``
+    that hang on their joints (weight 1 on the nearest joint ancestor, flag ``rigid_parts``)."""
     joint_nodes: list[int] = []
     bind: dict[int, np.ndarray] = {}
+    bind_mat: dict[int, np.ndarray] = {}
     extent = max(float(np.ptp(sk.bind, axis=0).max()) for sk in skins) or 1.0
     disagree = 0
     for sk in skins:
         warnings.append(f"{sk.name}: {sk.why}")
-        for j, pos in zip(sk.joints, sk.bind):
+        for j, pos, mat in zip(sk.joints, sk.bind, sk.bind_mats):
             if j not in bind:
                 joint_nodes.append(j)
                 bind[j] = pos
+                bind_mat[j] = mat
             elif np.abs(bind[j] - pos).max() > 1e-4 * extent:
                 disagree += 1
     if disagree:
@@ -245,6 +284,27 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
             verts.append(sk.place(mesh, world[u]))
             faces.append(mesh.faces + n_vert)
             n_vert += n
+    is_joint = set(joint_nodes)
+    n_rigid = 0
+    for u in rigid:
+        j = nearest_joint_ancestor(u, parents, is_joint)
+        mesh = read_mesh(doc, nodes[u].get("mesh"), warnings)
+        if not len(mesh.positions):
+            continue
+        # The part moves with bone j: carried from the scene's pose to j's bind pose.
+        place = bind_mat[j] @ np.linalg.inv(world[j]) @ world[u]
+        if np.linalg.det(place[:3, :3]) < 0:
+            mesh.faces = mesh.faces[:, ::-1]  # a mirrored part keeps its outward winding
+        n = len(mesh.positions)
+        sv.append(np.arange(n) + n_vert)
+        sj.append(np.full(n, node_to_final[j], np.int64))
+        sw.append(np.ones(n, np.float32))
+        verts.append(apply_matrix(place, mesh.positions))
+        faces.append(mesh.faces + n_vert)
+        n_vert += n
+        n_rigid += 1
+    if n_rigid:
+        warnings.append(f"rigid_parts: {n_rigid} mesh node(s) parented to a joint loaded with weight 1 on it")
     if not verts:
         warnings.append("skeleton only: no mesh node uses this skeleton's skins")
     skin = SkinWeights(np.concatenate(sv), np.concatenate(sj), np.concatenate(sw)) if sv else None

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import io
 import os
+import tempfile
 import zipfile
 from collections import Counter
 from collections.abc import Iterator
@@ -29,6 +30,7 @@ import numpy as np
 
 from ...errors import CorruptFileError, EmptyAssetError, NonFiniteError, UnsupportedFormatError
 from ...skeleton import RiggedAsset
+from ..archive import split_member
 from .rig import (
     MeshArrays,
     SceneArrays,
@@ -54,8 +56,8 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
 
     diagnostics: list[str] = []
     try:
-        with _quiet_pxr(diagnostics):
-            scene = _read(path)
+        with _quiet_pxr(diagnostics), _on_disk(path, data) as readable:
+            scene = _read(readable)
     except Tf.ErrorException as err:
         raise CorruptFileError(path, _tf_reason(err, path)) from err
     except RuntimeError as err:  # a pxr binding refusing a malformed value
@@ -64,6 +66,22 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         first = " ".join(diagnostics[0].split())[:200]
         scene.warnings.append(f"pxr reported {len(diagnostics)} diagnostic(s), first: {first}")
     return [assemble(path, asset_id, scene)]
+
+
+@contextmanager
+def _on_disk(path: Path, data: bytes) -> Iterator[Path]:
+    """``path`` itself, or for an archive member a private temporary copy of ``data``.
+
+    pxr opens layers by file name only; the copy lives in a fresh temporary
+    folder under the member's own base name for the duration of the read.
+    """
+    if split_member(path) is None:
+        yield path
+        return
+    with tempfile.TemporaryDirectory(prefix="rigbench-usd-") as folder:
+        copy = Path(folder) / path.name
+        copy.write_bytes(data)
+        yield copy
 
 
 def _check_container(path: Path, data: bytes) -> None:
