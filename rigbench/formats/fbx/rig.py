@@ -283,7 +283,8 @@ def build_rig(scene: FbxScene) -> Rig:
         jparents = np.append(jparents, -1)
         warnings.append(f"{n_trees} bone trees joined under {names[-1]!r}")
 
-    vertices, faces, skin = _meshes(scene, skins, models, index, world, nts, jindex, warnings)
+    hang = (mparents, is_joint, bind)
+    vertices, faces, skin = _meshes(scene, skins, models, index, world, nts, jindex, warnings, hang)
     return Rig(names, jbind, jparents, n_trees, vertices, faces, skin, warnings)
 
 
@@ -313,8 +314,12 @@ def _common_ancestor(nodes: list[int], parents: np.ndarray) -> int:
 
 
 def _meshes(scene: FbxScene, skins: list[_Skin], models: list[FbxObject], index: dict, world: np.ndarray,
-            nts: list, jindex: dict[int, int], warnings: list[str]):
-    """Merged bind-pose vertices, faces and sparse weights of the skinned meshes."""
+            nts: list, jindex: dict[int, int], warnings: list[str], hang: tuple):
+    """Merged bind-pose vertices, faces and sparse weights of the skinned meshes, then of the
+    rigid parts: unskinned mesh Models under a joint, weight 1 on their nearest joint ancestor.
+
+    hang: (model parents (N,), is_joint (N,) bool, bind (N, 4, 4) of every model).
+    """
     verts, faces, sv, sj, sw = [], [], [], [], []
     offset = 0
     for skin in skins:
@@ -343,6 +348,33 @@ def _meshes(scene: FbxScene, skins: list[_Skin], models: list[FbxObject], index:
         offset += len(v)
     skinned = {s.geometry.key for s in skins if s.clusters}
     skinned |= {m.key for s in skins if s.clusters for m in s.models}
+    mparents, is_joint, bind = hang
+    n_rigid = 0
+    for k, model in enumerate(models):
+        if model.key in skinned or model.subtype != "Mesh":
+            continue
+        p = int(mparents[k])
+        while p >= 0 and not is_joint[p]:
+            p = int(mparents[p])
+        geoms = [g for g in scene.sources(model.key, "Geometry") if g.subtype == "Mesh" and g.key not in skinned]
+        geom = geoms[0] if geoms else (model if _is_mesh(model) else None)
+        if p < 0 or geom is None or is_joint[k]:
+            continue
+        v, f = mesh_arrays(geom.node, f"mesh {model.name!r}")
+        if not len(v):
+            continue
+        # The part moves with joint p: from the scene's pose to p's bind pose.
+        place = bind[p] @ _inverse(world[p][None])[0] @ world[k] @ geometric_matrix(nts[k])
+        verts.append(v @ place[:3, :3].T + place[:3, 3])
+        faces.append((f[:, ::-1] if np.linalg.det(place[:3, :3]) < 0 else f) + offset)
+        sv.append(np.arange(len(v)) + offset)
+        sj.append(np.full(len(v), jindex[p], np.int64))
+        sw.append(np.ones(len(v)))
+        skinned |= {model.key, geom.key}
+        offset += len(v)
+        n_rigid += 1
+    if n_rigid:
+        warnings.append(f"rigid_parts: {n_rigid} mesh model(s) parented to a bone loaded with weight 1 on it")
     n_unskinned = sum(1 for o in scene.objects.values()
                       if o.key not in skinned and _is_mesh(o))
     if n_unskinned:
