@@ -57,6 +57,33 @@ def is_ascii_fbx(data: bytes) -> bool:
     return (head.startswith(b";") and b"FBX" in head[:512]) or head.startswith(b"FBXHeaderExtension")
 
 
+def decode_text(data: bytes) -> tuple[str, str]:
+    """(text, encoding) of an ASCII FBX: UTF-8, else the legacy code page its bytes fit.
+
+    The FBX SDK writes ASCII files in the system's ANSI code page, so names
+    in files from Japanese systems are Shift-JIS (cp932) and in Western ones
+    cp1252. Shift-JIS text is told apart by its two-byte characters: most of
+    its high bytes sit next to another high byte, while an accented Latin
+    letter is one high byte between ASCII ones.
+    """
+    try:
+        return data.decode("utf-8"), "utf-8"
+    except UnicodeDecodeError:
+        pass
+    high = np.frombuffer(data, np.uint8) >= 0x80
+    paired = high[1:] & high[:-1]
+    share = 2 * float(paired.sum()) / max(int(high.sum()), 1)
+    if share >= 0.5:
+        try:
+            return data.decode("cp932"), "cp932"
+        except UnicodeDecodeError:
+            pass
+    try:
+        return data.decode("cp1252"), "cp1252"
+    except UnicodeDecodeError:
+        return data.decode("latin-1"), "latin-1"  # never fails: every byte is a character
+
+
 def parse_ascii(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) -> FbxDocument:
     """Parse an ASCII FBX file.
 
@@ -68,10 +95,7 @@ def parse_ascii(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) -
     header comment ``; FBX 7.5.0 project file`` (-> 7500).
     """
     data = bytes(data)
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise CorruptFileError(None, f"ASCII FBX is not UTF-8 text (byte {err.start})") from err
+    text, encoding = decode_text(data)
     root = FbxNode("")
     skipped_ids: set = set()
     gc_was_on = gc.isenabled()
@@ -92,7 +116,7 @@ def parse_ascii(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) -
         for section in ("Objects", "Connections"):
             if root.find(section) is None:
                 raise CorruptFileError(None, f"ASCII FBX has no {section} section (truncated file?)")
-    return FbxDocument(version=version, binary=False, root=root)
+    return FbxDocument(version=version, binary=False, root=root, encoding=encoding)
 
 
 def _parse(text: str, root: FbxNode, skip: frozenset[str], lazy: bool, skipped_ids: set) -> None:

@@ -102,3 +102,4 @@ class FbxDocument:
     version: int  # 7400 for "FBX 7.4", 6100 for "FBX 6.1"
     binary: bool
     root: FbxNode  # unnamed; its children are the file's top-level records
+    encoding: str = "utf-8"  # of an ASCII file's text (a legacy code page when it is not UTF-8)

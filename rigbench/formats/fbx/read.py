@@ -90,6 +90,8 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         scene = build_scene(doc)
     rig = build_rig(scene)
     warnings: list[str] = []
+    if doc.encoding != "utf-8":
+        warnings.append(f"ASCII FBX is not UTF-8: text read as {doc.encoding}")
     to_canon = frame_matrix(scene.settings, warnings)
     warnings.extend(rig.warnings)
 

@@ -188,6 +188,23 @@ def _matrices(attr) -> np.ndarray | None:
     return None if value is None else np.asarray(value, dtype=np.float64).reshape(-1, 4, 4)
 
 
+def _meters_per_unit(stage, warnings: list[str]) -> float:
+    """The stage's metersPerUnit; also when a writer authored it as float, not double
+    (``UsdGeom.GetStageMetersPerUnit`` raises a type mismatch then): read from the layer."""
+    from pxr import Tf, UsdGeom
+
+    try:
+        return float(UsdGeom.GetStageMetersPerUnit(stage))
+    except Tf.ErrorException:
+        value = stage.GetRootLayer().pseudoRoot.GetInfo("metersPerUnit")
+        try:
+            mpu = float(value)
+        except (TypeError, ValueError) as err:
+            raise CorruptFileError(None, f"metersPerUnit is {value!r}, not a number") from err
+        warnings.append(f"metersPerUnit authored as {type(value).__name__} ({mpu:g}), not double: read from the layer")
+        return mpu
+
+
 def _read(path: Path) -> SceneArrays:
     """Open the stage and pull out skeletons and skinned meshes as arrays."""
     from pxr import Sdf, Usd, UsdGeom, UsdSkel
@@ -203,7 +220,7 @@ def _read(path: Path) -> SceneArrays:
         warnings.append(f"upAxis not authored: USD fallback {up} used")
     elif up == "Z":
         warnings.append("stage is Z-up: turned to Y-up")
-    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    mpu = _meters_per_unit(stage, warnings)
     if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
         warnings.append(f"metersPerUnit not authored: USD fallback {mpu:g} (centimetres) used")
     if not np.isfinite(mpu) or mpu <= 0:
@@ -353,6 +370,9 @@ def _read_mesh(query, skel: SkelArrays, skel_to_world: np.ndarray, warnings: lis
     )
     if n_unknown:
         warnings.append(f"{where}: dropped {n_unknown} influence(s) of joints not in <{skel.path}>")
+    if interpolation == "constant":
+        # UsdSkel's rigid deformation: the whole prim follows its joint(s).
+        warnings.append(f"rigid_parts: {where} is bound rigidly (constant skel:jointIndices)")
     return MeshArrays(str(prim.GetPath()), skel.path, world, faces, vertex, joint, weight)
 
 
