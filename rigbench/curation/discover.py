@@ -28,7 +28,7 @@ from pathlib import Path
 
 from ..errors import LoadError
 from ..formats.archive import SEP, is_archive, list_members, member_heads
-from ..formats.reading import loaders
+from ..formats.reading import loaders, unreadable_kind
 
 __all__ = ["Discovery", "Input", "Skipped", "discover", "sniff"]
 
@@ -72,9 +72,10 @@ class Skipped:
     """A file (or directory entry) that is not loaded, with why."""
 
     path: str
-    status: str  # "not_an_asset" | "failed" | "rejected" (a bad archive or archive member)
+    status: str  # "not_an_asset" | "failed" | "rejected" (a bad archive or member, an unreadable format)
     reason: str
     detail: str
+    format: str | None = None  # the kind of a known format rigbench cannot read (reason unsupported_format)
 
 
 @dataclass
@@ -238,6 +239,9 @@ def _classify(rel: str, abspath: str, head: bytes, by_rel: set[str], table: dict
                                 note=f"{named} but its content is {content_fmt}: loaded as {content_fmt}"))
     elif ext_fmt is not None:
         out.inputs.append(Input(rel, abspath, ext_fmt))
+    elif (known := unreadable_kind(name)) is not None:
+        out.skipped.append(Skipped(rel, "rejected", "unsupported_format",
+                                   f"{known[1]}: a known format rigbench cannot read", format=known[0]))
     else:
         kind = other or _kind_by_ext(name)
         if kind == "archive" and SEP in rel:

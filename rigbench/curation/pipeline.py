@@ -192,7 +192,8 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
         executor.prestart()
     disc = discover(raw, exclude=[out])
     records: list[dict[str, Any]] = [
-        {"path": s.path, "status": s.status, "reason": s.reason, "detail": s.detail} for s in disc.skipped
+        {"path": s.path, "status": s.status, "reason": s.reason, "detail": s.detail, "format": s.format}
+        for s in disc.skipped
     ]
     hashed, unreadable = _hash_all(disc, config.workers or os.cpu_count() or 1)
     records += unreadable

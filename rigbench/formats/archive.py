@@ -88,6 +88,11 @@ def _check(name: str, size: int, packed: int | None, encrypted: bool) -> tuple[s
     return None
 
 
+def _line(err: BaseException) -> str:
+    """``Type: message`` on one line, shortened (tarfile lists one line per method it tried)."""
+    return " ".join(f"{type(err).__name__}: {err}".split())[:300]
+
+
 def _kind(path: Path) -> str:
     lower = path.name.lower()
     if lower.endswith(".zip"):
@@ -117,7 +122,7 @@ def list_members(path: Path) -> list[Member]:
     except LoadError as err:
         raise type(err)(path, err.reason) from err
     except (zipfile.BadZipFile, tarfile.TarError, EOFError, OSError, ValueError) as err:
-        raise CorruptFileError(path, f"cannot open archive: {type(err).__name__}: {err}") from err
+        raise CorruptFileError(path, f"cannot open archive: {_line(err)}") from err
     return sorted(out, key=lambda m: m.name)
 
 
@@ -155,7 +160,7 @@ def _list_7z(path: Path) -> list[Member]:
     except py7zr.exceptions.PasswordRequired:
         encrypted, entries = True, []
     except (py7zr.exceptions.Bad7zFile, py7zr.exceptions.ArchiveError) as err:
-        raise CorruptFileError(None, f"cannot open archive: {err}") from err
+        raise CorruptFileError(None, f"cannot open archive: {_line(err)}") from err
     if encrypted and not entries:
         return [Member(path.name, 0, ("encrypted_member", "the 7z archive's headers are encrypted"))]
     # 7z compresses members as one solid block: judge the ratio of the whole.
@@ -234,9 +239,9 @@ def read_member(path: Path, name: str) -> bytes:
         raise
     except (zipfile.BadZipFile, tarfile.TarError, EOFError, OSError, ValueError, KeyError, RuntimeError) as err:
         # RuntimeError: zipfile's "password required"; BadZipFile: a CRC mismatch.
-        raise CorruptFileError(label, f"cannot read the member: {type(err).__name__}: {err}") from err
+        raise CorruptFileError(label, f"cannot read the member: {_line(err)}") from err
     except Exception as err:  # py7zr's own errors for broken streams
-        raise CorruptFileError(label, f"cannot read the member: {type(err).__name__}: {err}") from err
+        raise CorruptFileError(label, f"cannot read the member: {_line(err)}") from err
     if len(data) > limit:
         raise CorruptFileError(label, f"member expands past the {limit}-byte limit")
     return data

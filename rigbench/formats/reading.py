@@ -17,7 +17,7 @@ from ..errors import CorruptFileError, LoadError, RigbenchError, UnsupportedForm
 from ..skeleton import RiggedAsset
 from .archive import is_archive, read_member, split_member
 
-__all__ = ["asset_id_of", "load", "loader_module", "loaders", "read_input"]
+__all__ = ["UNREADABLE", "asset_id_of", "load", "loader_module", "loaders", "read_input", "unreadable_kind"]
 
 # suffix -> (format name, module). Compound suffixes are matched first.
 _TABLE: dict[str, tuple[str, str]] = {
@@ -33,6 +33,43 @@ _TABLE: dict[str, tuple[str, str]] = {
     ".usdz": ("usd", "usd.read"),
 }
 _FORMATS = {fmt: module for fmt, module in _TABLE.values()}
+
+# Rigged-model formats that crawls contain and rigbench does not read:
+# suffix -> (kind, what it is). Listed as ``unsupported_format`` with the kind.
+UNREADABLE: dict[str, tuple[str, str]] = {
+    ".x": ("directx-x", "DirectX .x model"),
+    ".md5mesh": ("md5", "Doom 3 MD5 mesh"),
+    ".iqm": ("iqm", "Inter-Quake Model"),
+    ".iqe": ("iqm", "Inter-Quake Export (text)"),
+    ".3ds": ("3ds", "3D Studio mesh"),
+    ".max": ("3dsmax", "3ds Max scene"),
+    ".ma": ("maya", "Maya ASCII scene"),
+    ".mb": ("maya", "Maya binary scene"),
+    ".c4d": ("cinema4d", "Cinema 4D scene"),
+    ".lwo": ("lightwave", "LightWave object"),
+    ".lws": ("lightwave", "LightWave scene"),
+    ".smd": ("smd", "Valve StudioMDL data"),
+    ".mdl": ("mdl", "Quake/Valve model"),
+    ".md2": ("md2", "Quake II model"),
+    ".md3": ("md3", "Quake III model"),
+    ".ms3d": ("ms3d", "MilkShape 3D model"),
+    ".b3d": ("b3d", "Blitz3D model"),
+    ".cob": ("cob", "Caligari trueSpace object"),
+    ".mesh": ("ogre", "Ogre mesh"),
+    ".abc": ("alembic", "Alembic cache"),
+    ".bvh": ("bvh", "BVH motion capture (skeleton, no mesh)"),
+    ".mqo": ("metasequoia", "Metasequoia model"),
+    ".vmd": ("vmd", "MMD motion data"),
+}
+
+
+def unreadable_kind(name: str) -> tuple[str, str] | None:
+    """(kind, description) when ``name`` is a known rigged-model format rigbench cannot read, else None."""
+    lower = name.lower()
+    if any(lower.endswith(suffix) for suffix in _TABLE):
+        return None
+    suffix = "." + lower.rsplit(".", 1)[-1] if "." in lower else ""
+    return UNREADABLE.get(suffix)
 
 
 def loaders() -> dict[str, str]:
@@ -51,6 +88,10 @@ def _entry(path: Path) -> tuple[str, str]:
         if name.endswith(suffix):
             return _TABLE[suffix]
     supported = ", ".join(sorted(_TABLE))
+    known = unreadable_kind(name)
+    if known is not None:
+        raise UnsupportedFormatError(path, f"{known[1]} ({known[0]}): a known format rigbench cannot read "
+                                           f"(supported: {supported})")
     if is_archive(name):
         raise UnsupportedFormatError(path, f"an archive: load a member as '{path.name}!/inner/path' "
                                            "(curate opens archives itself)")

@@ -30,6 +30,10 @@ SOURCES = [
     "usd-wg/RiggedSimple.usdz",
 ]
 CUTS = 10
+# Compressed glTF (Draco from the corpus; meshopt written here) and archives
+# (a member named ``archive!/inner``) get the same treatment.
+DRACO = "longtail/gltf-compressed/quaternius__Mech_RaeTheRedPanda-transformed.glb"
+ARCHIVES = {".zip": "zip", ".tar.gz": "w:gz", ".tar": "w", ".7z": "7z"}
 
 
 def cli(path: Path) -> subprocess.CompletedProcess:
@@ -65,7 +69,75 @@ def make_cases(tmp: Path) -> list[Path]:
     p = tmp / "texture.png"
     p.write_bytes(b"\x89PNG\r\n\x1a\n")
     cases.append(p)
-    return cases
+    return cases + compressed_cases(tmp, rng) + archive_cases(tmp, rng)
+
+
+def cuts(data: bytes, name: str, tmp: Path, member: str | None = None) -> list[Path]:
+    out = []
+    for k, cut in enumerate(np.linspace(1, len(data) - 1, CUTS).astype(int)):
+        p = tmp / f"cut{k}_{name}"
+        p.write_bytes(data[:cut])
+        out.append(Path(f"{p}!/{member}") if member else p)
+    return out
+
+
+def meshopt_glb(tmp: Path) -> bytes:
+    from tests.formats.test_gltf_compressed import Rebuilt, meshopt_encode, write_meshopt
+
+    g = Rebuilt(CORPUS / "khronos/RiggedSimple.glb")
+    meshopt_encode(g)
+    return write_meshopt(g, tmp / "meshopt_source.glb").read_bytes()
+
+
+def compressed_cases(tmp: Path, rng) -> list[Path]:
+    out = cuts((CORPUS / DRACO).read_bytes(), "draco.glb", tmp) + cuts(meshopt_glb(tmp), "meshopt.glb", tmp)
+    # A valid GLB whose Draco / meshopt payload is random bytes.
+    draco = bytearray((CORPUS / DRACO).read_bytes())
+    draco[len(draco) // 2:] = rng.integers(0, 256, len(draco) - len(draco) // 2, dtype=np.uint8).tobytes()
+    (tmp / "random_payload_draco.glb").write_bytes(bytes(draco))
+    return [*out, tmp / "random_payload_draco.glb"]
+
+
+def archive(kind: str, name: str, data: bytes, path: Path) -> Path:
+    import io
+    import tarfile
+    import zipfile
+
+    if kind == "zip":
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(name, data)
+    elif kind == "7z":
+        py7zr = pytest.importorskip("py7zr")
+        with py7zr.SevenZipFile(path, "w") as z:
+            z.writestr(data, name)
+    else:
+        with tarfile.open(path, kind) as tf:
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            tf.addfile(info, io.BytesIO(data))
+    return path
+
+
+def archive_cases(tmp: Path, rng) -> list[Path]:
+    glb = (CORPUS / "khronos/RiggedSimple.glb").read_bytes()
+    out = []
+    for ext, kind in ARCHIVES.items():
+        whole = archive(kind, "m/RiggedSimple.glb", glb, tmp / f"whole{ext}").read_bytes()
+        out += cuts(whole, f"a{ext}", tmp, "m/RiggedSimple.glb")
+        p = tmp / f"random{ext}"
+        p.write_bytes(rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
+        out.append(Path(f"{p}!/m/RiggedSimple.glb"))
+    # Wrong extension: a tar.gz named .zip, a zip named .7z; a member that is not there.
+    (tmp / "targz_named.zip").write_bytes((tmp / "whole.tar.gz").read_bytes())
+    (tmp / "zip_named.7z").write_bytes((tmp / "whole.zip").read_bytes())
+    out += [Path(f"{tmp}/targz_named.zip!/m/RiggedSimple.glb"), Path(f"{tmp}/zip_named.7z!/m/RiggedSimple.glb"),
+            Path(f"{tmp}/whole.zip!/m/missing.glb")]
+    # Known formats rigbench does not read.
+    for ext in (".x", ".md5mesh", ".iqm", ".3ds"):
+        p = tmp / f"model{ext}"
+        p.write_bytes(rng.integers(0, 256, 512, dtype=np.uint8).tobytes())
+        out.append(p)
+    return out
 
 
 def test_bad_inputs_give_one_line_errors(corpus, tmp_path):
@@ -84,7 +156,10 @@ def test_bad_inputs_give_one_line_errors(corpus, tmp_path):
             problems.append(f"{path.name}: rc={res.returncode} stderr={res.stderr[-300:]!r}")
     assert not problems, "\n".join(problems)
     rejected = sum(r.returncode == 1 for r in results)
-    assert rejected >= len(cases) - len(SOURCES) * 2  # nearly every cut must be rejected
+    assert rejected >= len(cases) - (len(SOURCES) + 2 + len(ARCHIVES)) * 2  # nearly every cut must be rejected
+    by_name = {p.name: r for p, r in zip(cases, results)}
+    assert "known format rigbench cannot read" in by_name["model.3ds"].stderr
+    assert "no such member" in by_name["missing.glb"].stderr
 
 
 @pytest.mark.parametrize("name", ["random.fbx", "random.glb", "random.usda", "empty.usdz"])
