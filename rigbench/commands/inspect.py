@@ -15,8 +15,9 @@ def inspect(
     file: Annotated[
         Path | None,
         typer.Argument(
-            help="A rigged asset: .fbx, .glb/.gltf/.vrm, .usd*, RigNet .obj/_rig.txt "
-            "(default: the embedded sample humanoid)"
+            help="A rigged asset: .fbx, .glb/.gltf/.vrm (also Draco/meshopt-compressed), .usd*, "
+            "RigNet .obj/_rig.txt, or a member of an archive as pack.zip!/inner/model.fbx "
+            "(.zip, .tar, .tar.gz, .7z) (default: the embedded sample humanoid)"
         ),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a tree.")] = False,

@@ -210,6 +210,8 @@ def read_member(path: Path, name: str) -> bytes:
     path, encryption, bomb, truncated or corrupt data.
     """
     label = Path(f"{path}{SEP}{name}")
+    if _kind(path) == "tar":
+        return _tar_member(path, name, label)
     try:
         members = {m.name: m for m in list_members(path)}
     except LoadError as err:
@@ -245,6 +247,59 @@ def read_member(path: Path, name: str) -> bytes:
     if len(data) > limit:
         raise CorruptFileError(label, f"member expands past the {limit}-byte limit")
     return data
+
+
+# The members of the last tar read, so that curating a .tar.gz (no random
+# access: every read decompresses from the start) costs one pass, not one per member.
+_TAR_CACHE: dict[str, object] = {"key": None, "members": {}}
+_TAR_CACHE_BYTES = 512 << 20
+
+
+def _tar_member(path: Path, name: str, label: Path) -> bytes:
+    """Member ``name`` of a tar, from one streaming pass that keeps the archive's members when they fit."""
+    try:
+        st = path.stat()
+    except OSError as err:
+        raise LoadError(label, f"cannot read the archive: {err.strerror or err}") from err
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if _TAR_CACHE["key"] != key:
+        members: dict[str, bytes | tuple[str, str]] = {}
+        kept, total, complete = 0, 0, True
+        budget = max(MAX_RATIO * st.st_size, TOL.max_file_bytes)
+        try:
+            with tarfile.open(path, "r:*") as tf:
+                for info in tf:
+                    if not info.isfile():
+                        if info.issym() or info.islnk():
+                            members[info.name] = ("unsafe_member_path", f"member {info.name!r} is a link")
+                        continue
+                    total += info.size
+                    if total > budget:
+                        raise CorruptFileError(label, f"archive expands past {budget} bytes: an archive bomb")
+                    problem = _check(info.name, info.size, None, False)
+                    if problem is not None:
+                        members[info.name] = problem
+                    elif info.name == name or kept + info.size <= _TAR_CACHE_BYTES:
+                        fh = tf.extractfile(info)
+                        members[info.name] = fh.read(info.size) if fh is not None else b""
+                        kept += info.size
+                    else:
+                        complete = False
+        except (tarfile.TarError, EOFError, OSError, ValueError) as err:
+            raise CorruptFileError(label, f"cannot open archive: {_line(err)}") from err
+        if not complete or kept > _TAR_CACHE_BYTES:
+            return _pick(members, name, label)  # too big to keep: this member only
+        _TAR_CACHE.update(key=key, members=members)
+    return _pick(_TAR_CACHE["members"], name, label)
+
+
+def _pick(members: dict, name: str, label: Path) -> bytes:
+    got = members.get(name)
+    if got is None:
+        raise LoadError(label, "no such member in the archive")
+    if isinstance(got, tuple):
+        raise CorruptFileError(label, got[1])
+    return got
 
 
 def sibling_bytes(path: Path, relative: str) -> bytes:
