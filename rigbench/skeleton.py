@@ -253,6 +253,10 @@ class RiggedAsset:
                they were joined under their common ancestor (or a synthetic
                root) and the asset fails the single-tree filter
     warnings:  what the loader noticed and decided, one line each
+    label_hints: per-joint semantic classes the file itself states, as
+               (joint name, class, source) triples: a VRM humanoid map or its
+               spring-bone groups (source "vrm0 humanoid", "vrm1 spring hair",
+               ...); empty for files that carry none. Not stored in shards.
     """
 
     asset_id: str
@@ -266,6 +270,7 @@ class RiggedAsset:
     normalization: Normalization | None = None
     n_trees: int = 1
     warnings: tuple[str, ...] = field(default=())
+    label_hints: tuple[tuple[str, str, str], ...] = field(default=())
 
     def __post_init__(self) -> None:
         v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
@@ -284,6 +289,7 @@ class RiggedAsset:
         object.__setattr__(self, "vertices", _frozen(v))
         object.__setattr__(self, "faces", _frozen(f.astype(np.int32)))
         object.__setattr__(self, "warnings", tuple(self.warnings))
+        object.__setattr__(self, "label_hints", tuple((str(n), str(c), str(s)) for n, c, s in self.label_hints))
         if self.normalization is None:
             pts = v if len(v) else self.skeleton.joints
             object.__setattr__(self, "normalization", Normalization.of_points(pts))

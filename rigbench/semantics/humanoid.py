@@ -113,7 +113,15 @@ def humanoid_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray) -> list[str |
         if pairs:
             pelvis, legs = k, min(pairs, key=lambda ab: (tree.min_y[ab[0]] + tree.min_y[ab[1]], ab))
             break
-    for k in tree.chain_to(0, pelvis)[:-1]:
+    hub = pelvis
+    if legs and yl[hub] < y0 + 0.5 * (min(yl[c] for c in legs) - y0):
+        # The legs hang off a root at the ground (a root bone at the origin): that joint is the
+        # root; the pelvis is the child that starts the body, at hip height.
+        body = [c for c in tree.children[hub] if c not in legs and yl[c] >= low]
+        if body:
+            pelvis = max(body, key=lambda c: (tree.max_y[c], size[c], -c))
+            labels[hub] = "root"
+    for k in tree.chain_to(0, hub)[:-1]:
         labels[k] = "root"
     labels[pelvis] = "pelvis"
     for leg in legs:

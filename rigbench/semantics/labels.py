@@ -15,16 +15,19 @@ the same ``Labeler`` protocol.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 from ..errors import RigbenchError
 from ..resources import taxonomy
-from ..skeleton import Skeleton
+from ..skeleton import RiggedAsset, Skeleton
 from .names import NormalizedName, alias_table, normalize_name
+from .resolve import resolve_humanoid
 from .structure import structural_classes
 
-__all__ = ["Labeler", "RuleLabeler", "label_skeleton", "name_class"]
+__all__ = ["SIGNALS", "Explained", "Labeler", "RuleLabeler", "label_asset", "label_skeleton", "name_class"]
 
 
 class Labeler(Protocol):
@@ -84,7 +87,7 @@ def _prop_class(n: NormalizedName) -> tuple[str | None, bool]:
     w = frozenset(n.words)
     if not w:
         return None, False
-    if "armature" in w or w <= _ROOT:
+    if w <= _ROOT or (w & _ROOT and not (w & (_PROP_PART | _CONTROL | _PROP_MAIN))):
         return "root", True
     if w & _PROP_PART or w & _CONTROL:
         return "accessory", True
@@ -149,8 +152,14 @@ def name_class(n: NormalizedName, kind: str) -> tuple[str | None, bool]:
         return None, False
     if w & _CONTROL:
         return "accessory", True
-    if "armature" in w or w <= _ROOT:
+    if w <= _ROOT:
         return "root", True
+    if w & _ROOT:
+        # Exporters add "Armature", "Root", "Rig" to names (pelvis_Armature, RobotArmature): such a
+        # word decides only when the rest of the name says nothing.
+        core = tuple(x for x in n.words if x not in _ROOT)
+        cls, specific = name_class(dataclasses.replace(n, words=core), kind)
+        return (cls, specific) if cls is not None else ("root", True)
     hum = kind == "humanoid"
     if w & _HAIR or (w >= {"pony", "tail"}):
         return ("hair" if hum else "mane"), True
@@ -177,7 +186,8 @@ def name_class(n: NormalizedName, kind: str) -> tuple[str | None, bool]:
         if alias is not None:
             # A specific name, numbered or not (f_pinky.003, Little4), decides; a generic one
             # only fixes the limb: Mixamo's "Leg" is the shin, OpenUSD's "LLeg" the thigh.
-            return alias, not (w & _GENERIC)
+            # "LowerArm", "ForeArm", "UpLeg" name their segment whatever side they are on.
+            return alias, not (w <= _GENERIC)
     cls, specific = _humanoid_body(w, n)
     if cls is None or hum:
         return cls, specific
@@ -199,18 +209,59 @@ def name_class(n: NormalizedName, kind: str) -> tuple[str | None, bool]:
     return cls, specific
 
 
+# A limb segment -> the segment after it: where a named bone's end joint sits.
+_NEXT = {"shoulder": "upper_arm", "upper_arm": "lower_arm", "lower_arm": "hand", "upper_leg": "lower_leg",
+         "lower_leg": "foot", "foot": "toe", "front_upper_leg": "front_lower_leg", "front_lower_leg": "front_foot",
+         "hind_upper_leg": "hind_lower_leg", "hind_lower_leg": "hind_foot", "hind_foot": "hind_toe",
+         "front_foot": "front_toe"}
+
+
 def _same_family(a: str, b: str) -> bool:
     return any(a in f and b in f for f in FAMILIES)
 
 
+SIGNALS = ("name", "structure", "file map", "learned")  # what decided a joint's class (``RuleLabeler.explain``)
+
+
+@dataclass(frozen=True)
+class Explained:
+    """Per-joint classes, groups and the signal that decided each (one of ``SIGNALS``).
+
+    detail: per joint, where the signal came from: the file map's source
+    ("vrm0 humanoid", "vrm1 spring hair"), the rule that overrode a name
+    ("structure: one pelvis"), or "".
+    """
+
+    category: str
+    classes: tuple[str, ...]
+    groups: tuple[str, ...]
+    signals: tuple[str, ...]
+    details: tuple[str, ...]
+
+
 @dataclass(frozen=True)
 class RuleLabeler:
-    """Names + topology labeler (module doc). ``use_names=False`` ignores names entirely."""
+    """Names + topology labeler (module doc). ``use_names=False`` ignores names entirely.
+
+    ``fallback``: a labeler (the learned one) used instead of the rules for skeletons
+    whose names say nothing and whose file carries no map; None: the rules always.
+    """
 
     use_names: bool = True
+    fallback: Labeler | None = None
 
-    def label(self, skeleton: Skeleton, category: str | None = None) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        """(J class names, J group names); ``category`` None: ``infer_category`` picks it."""
+    def label(self, skeleton: Skeleton, category: str | None = None,
+              hints: Sequence[tuple[str, str, str]] = ()) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """(J class names, J group names); ``category`` None: ``infer_category`` picks it.
+
+        hints: (joint name, class, source) triples a file states (``RiggedAsset.label_hints``).
+        """
+        out = self.explain(skeleton, category, hints)
+        return out.classes, out.groups
+
+    def explain(self, skeleton: Skeleton, category: str | None = None,
+                hints: Sequence[tuple[str, str, str]] = ()) -> Explained:
+        """Classes, groups and per joint the deciding signal (``Explained``)."""
         from .categories import CATEGORIES, infer_category
 
         if category is None:
@@ -219,31 +270,75 @@ class RuleLabeler:
             raise RigbenchError(f"unknown category {category!r} (expected one of {', '.join(CATEGORIES)})")
         kind = "humanoid" if category == "humanoid" else "tetrapod"
         classes = taxonomy()[kind]["classes"]
-        structural = structural_classes(skeleton.joints, skeleton.parents, category)
-        out: list[str] = []
-        from_name: list[bool] = []
+        n_j = skeleton.n_joints
+        by_name = {name: (cls, src) for name, cls, src in hints if cls in classes or cls == "auxiliary"}
+        named = [normalize_name(skeleton.names[k]) for k in range(n_j)] if self.use_names else []
         prop = category in ("weapon", "vehicle", "other")
-        for k in range(skeleton.n_joints):
-            cls, specific = None, False
-            if self.use_names:
-                n = normalize_name(skeleton.names[k])
-                cls, specific = _prop_class(n) if prop else name_class(n, kind)
+        from_names = [(_prop_class(n) if prop else name_class(n, kind)) for n in named] or [(None, False)] * n_j
+        if self.fallback is not None and not by_name and all(c is None for c, _ in from_names):
+            cls_l, grp_l = self.fallback.label(skeleton, category)
+            return Explained(category, tuple(cls_l), tuple(grp_l), ("learned",) * n_j, ("",) * n_j)
+        structural = structural_classes(skeleton.joints, skeleton.parents, category)
+        from_name_end = [n.is_end for n in named] or [False] * n_j
+        out: list[str] = []
+        signal: list[str] = []
+        detail: list[str] = []
+        from_name: list[bool] = []
+        for k in range(n_j):
             s = structural[k]
             p = int(skeleton.parents[k])
+            hint = by_name.get(skeleton.names[k])
+            if hint is not None:
+                cls = hint[0]
+                if cls == "auxiliary":  # a spring chain the file does not name: an auxiliary class by shape
+                    cls = s if classes[s] != "main" else "accessory"
+                out.append(cls)
+                signal.append("file map")
+                detail.append(hint[1])
+                from_name.append(True)
+                continue
+            cls, specific = from_names[k]
             if cls is not None and cls not in classes:
                 cls = None
             if cls is None:
                 inherited = out[p] if p >= 0 and from_name[p] and classes[out[p]] != "main" else None
                 out.append(inherited or s)
                 from_name.append(inherited is not None)
+                signal.append(signal[p] if inherited else "structure")
+                detail.append("hangs off " + skeleton.names[p] if inherited else "")
                 continue
+            if from_name_end[k] and _NEXT.get(cls) == s:
+                specific = False  # LowerLeg_end sits at the ankle: the next segment, as the shape says
             if not specific and _same_family(cls, s):
                 cls = s
+                signal.append("structure")
+                detail.append("generic name, segment by shape")
+            else:
+                signal.append("name")
+                detail.append("")
             out.append(cls)
             from_name.append(True)
-        return tuple(out), tuple(classes[c] for c in out)
+        if kind == "humanoid":
+            resolve_humanoid(skeleton, out, signal, detail, structural)
+        return Explained(category, tuple(out), tuple(classes[c] for c in out), tuple(signal), tuple(detail))
 
 
 def label_skeleton(skeleton: Skeleton, category: str | None = None) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """``RuleLabeler().label(skeleton, category)``: (per-joint class, per-joint group)."""
     return RuleLabeler().label(skeleton, category)
+
+
+def label_asset(asset: RiggedAsset, category: str | None = None, labeler: Labeler | None = None) -> Explained:
+    """Label one loaded asset with its file's own map (``asset.label_hints``) where it has one.
+
+    ``category`` None: the asset's, else inferred. A labeler other than ``RuleLabeler``
+    (the learned one) labels every joint itself: signal "learned".
+    """
+    from .categories import infer_category
+
+    sk = asset.skeleton
+    category = category or asset.category or infer_category(sk)[0]
+    if labeler is None or isinstance(labeler, RuleLabeler):
+        return (labeler or RuleLabeler()).explain(sk, category, asset.label_hints)
+    cls, grp = labeler.label(sk, category)
+    return Explained(category, tuple(cls), tuple(grp), ("learned",) * sk.n_joints, ("",) * sk.n_joints)

@@ -33,7 +33,7 @@ def is_biped(joints: np.ndarray, tree: Tree, lat_axis: int, fwd_axis: int, sign:
     hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
     y = joints[:, 1]
     height = max(float(np.ptp(y)), 1e-9)
-    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] == "pelvis"]
+    hips = [k for k in range(1, len(parents)) if hum[k] == "upper_leg" and hum[parents[k]] in ("pelvis", "root")]
     arms = [k for k in range(1, len(parents)) if hum[k] in ("shoulder", "upper_arm") and hum[parents[k]] == "spine"]
     return bool(len(hips) >= 2 and len(arms) >= 2 and float(np.ptp(lat[hips])) < 0.6 * height
                 and min(y[arms]) > max(y[hips]) + 0.15 * height)

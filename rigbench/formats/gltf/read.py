@@ -22,6 +22,7 @@ from ...skeleton import RiggedAsset, Skeleton, SkinWeights, apply_matrix, topolo
 from .container import Document, parse
 from .mesh import MeshData, read_mesh
 from .scene import bind_frame, group_skins, nearest_joint_ancestor, node_name, node_parents, world_transforms
+from .vrm import vrm_hints
 
 __all__ = ["load"]
 
@@ -205,6 +206,7 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
     final = np.empty_like(order)
     final[order] = np.arange(len(order))
     skeleton = Skeleton.from_parents(positions, jp, names)
+    joint_index = {j: i for i, j in enumerate(joint_nodes)}  # node -> index into ``names`` (VRM hints)
     node_to_final = {j: int(final[i]) for i, j in enumerate(joint_nodes)}
 
     verts, faces, sv, sj, sw = [], [], [], [], []
@@ -245,4 +247,6 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
         skin=skin,
         n_trees=n_trees,
         warnings=tuple(warnings),
+        label_hints=tuple((names[where], cls, src) for node, cls, src in vrm_hints(doc.json, len(nodes))
+                          if (where := joint_index.get(node)) is not None),
     )
