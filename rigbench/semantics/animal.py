@@ -94,6 +94,10 @@ def animal_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, 
         legs = [(t, g) for t, g in legs if max(abs(lat[t]), abs(lat[g])) > 0.02 * extent] or legs
     for top, _ in legs:
         allowed[tree.subtree(top)] = False
+    # A root at the ground (the armature's origin) is no part of the body: the spine path
+    # must not run down to it and out along IK targets lying on the floor.
+    if n > 2 and y[0] < y.min() + 0.15 * height and allowed[1:].any():
+        allowed[0] = False
     # Wings (with their feathers) leave a centred joint and reach far sideways: never the body.
     for k in range(1, n):
         a = int(tree.parents[k])
@@ -102,6 +106,8 @@ def animal_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, 
             allowed[tree.subtree(k)] = False
     # Length along the body, half along the height, none sideways: the head end (snout,
     # jaw) rather than an ear, horn or wing tip ends the path.
+    if not allowed.any():
+        allowed[0] = True
     path = longest_path(tree, allowed, np.eye(3)[2 - lat_axis] + [0, 0.5, 0])
     ends = path[0], path[-1]
     if not aquatic and abs(y[ends[0]] - y[ends[1]]) > 0.1 * height:
@@ -117,7 +123,8 @@ def animal_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, 
             k = int(tree.parents[k])
         return pos.get(k, len(path) - 1)
 
-    legs.sort(key=lambda kg: (attach(kg[0]), -fwd[kg[0]], kg))
+    ahead = 1.0 if fwd[path[0]] >= fwd[path[-1]] else -1.0  # the head end's way along the forward axis
+    legs.sort(key=lambda kg: (attach(kg[0]), -ahead * fwd[kg[0]], kg))
     n_front = len(legs) // 2 if len(legs) >= 4 else 0
     fronts, hinds = [], []
     for i, (top, leaf) in enumerate(legs):

@@ -16,6 +16,7 @@ the same ``Labeler`` protocol.
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -111,6 +112,8 @@ def _humanoid_body(w: frozenset[str], n: NormalizedName) -> tuple[str | None, bo
         return "toe", True
     if w & {"foot", "feet", "ankle", "heel", "pied"}:
         return "foot", True
+    if "shoulders" in w and not n.side:  # "Shoulders": the body between them, not one shoulder
+        return "spine", True
     if w & {"shoulder", "clavicle", "collar", "shldr", "collarbone", "scapula"}:
         return "shoulder", True
     if w & {"forearm", "elbow"} or ("arm" in w and w & {"fore", "lower", "low"}):
@@ -193,7 +196,7 @@ def name_class(n: NormalizedName, kind: str) -> tuple[str | None, bool]:
         return cls, specific
     if cls in ("thumb", "index", "middle", "ring", "pinky"):
         return ("hind_toe" if w & _HIND else "front_toe"), False
-    if cls == "spine" and w & {"chest", "thorax"}:
+    if cls == "spine" and w & {"chest", "thorax", "shoulders"}:
         return "chest", True
     if cls in _TO_TETRAPOD:
         if cls == "shoulder" and w & {"shoulders"}:
@@ -214,6 +217,36 @@ _NEXT = {"shoulder": "upper_arm", "upper_arm": "lower_arm", "lower_arm": "hand",
          "lower_leg": "foot", "foot": "toe", "front_upper_leg": "front_lower_leg", "front_lower_leg": "front_foot",
          "hind_upper_leg": "hind_lower_leg", "hind_lower_leg": "hind_foot", "hind_foot": "hind_toe",
          "front_foot": "front_toe"}
+
+
+_END_NEXT = frozenset({"lower_leg", "foot", "lower_arm", "front_lower_leg", "front_foot", "hind_lower_leg",
+                       "hind_foot"})
+_COPY = re.compile(r"^(.*)\.\d{3}((?:[._ ]end)?)$", re.I)
+
+
+def _control_copies(skeleton: Skeleton) -> set[int]:
+    """Joints named like another joint plus Blender's duplicate suffix (``pied.001`` beside ``pied``)
+    that hang in another branch of the tree (neither above nor below it, with another parent):
+    copies made for IK targets and poles, not body parts. (Rigify's ``spine.001`` continues
+    ``spine``'s chain: not a copy.)"""
+    index = {name: k for k, name in enumerate(skeleton.names)}
+    par = skeleton.parents.tolist()
+
+    def above(a: int, b: int) -> bool:  # a is an ancestor of b
+        while b >= 0 and b != a:
+            b = par[b]
+        return b == a
+
+    out: set[int] = set()
+    for k, name in enumerate(skeleton.names):
+        m = _COPY.match(name)
+        twin = index.get(m.group(1) + m.group(2)) if m else None
+        if twin is not None and twin != k and par[twin] != par[k] and not above(twin, k) and not above(k, twin):
+            out.add(k)
+    for k in range(1, len(par)):  # the copies' end joints
+        if par[k] in out:
+            out.add(k)
+    return out
 
 
 def _same_family(a: str, b: str) -> bool:
@@ -280,6 +313,10 @@ class RuleLabeler:
             return Explained(category, tuple(cls_l), tuple(grp_l), ("learned",) * n_j, ("",) * n_j)
         structural = structural_classes(skeleton.joints, skeleton.parents, category)
         from_name_end = [n.is_end for n in named] or [False] * n_j
+        skeleton_children = [0] * n_j
+        for q in skeleton.parents[1:].tolist():
+            skeleton_children[q] += 1
+        copies = _control_copies(skeleton) if self.use_names else set()
         out: list[str] = []
         signal: list[str] = []
         detail: list[str] = []
@@ -307,8 +344,12 @@ class RuleLabeler:
                 signal.append(signal[p] if inherited else "structure")
                 detail.append("hangs off " + skeleton.names[p] if inherited else "")
                 continue
-            if from_name_end[k] and _NEXT.get(cls) == s:
-                specific = False  # LowerLeg_end sits at the ankle: the next segment, as the shape says
+            if from_name_end[k] and cls in _END_NEXT and not skeleton_children[k]:
+                cls, specific = _NEXT[cls], True  # Foot_end sits at the toes, LowerLeg_end at the ankle
+            if cls == "upper_arm" and not specific and s == "shoulder":
+                specific = True  # a generic "arm" bone leaving the body is the arm, not a clavicle
+            if cls in classes and classes[cls] == "main" and k in copies:
+                cls, specific = "accessory", True  # "Foot.001" beside "Foot" elsewhere: a control copy
             if not specific and _same_family(cls, s):
                 cls = s
                 signal.append("structure")

@@ -57,6 +57,11 @@ def resolve_humanoid(skeleton: Skeleton, out: list[str], signal: list[str], deta
             _set(out, signal, detail, k, a, f"limb-shaped part hanging off a {a}")
     _two_arms(skeleton, tree, out, signal, detail, structural)
     _one_pelvis(tree, out, signal, detail, structural)
+    if "head" not in out:  # a humanoid has a head: the top of a neck chain that names none
+        tops = [k for k in range(n) if out[k] == "neck" and not any(out[c] == "neck" for c in tree.children[k])]
+        if tops:
+            k = max(tops, key=lambda j: (tree.p[j, 1], -j))
+            _set(out, signal, detail, k, "head", "the top of the neck: a humanoid has a head")
 
 
 def _two_arms(skeleton: Skeleton, tree: Tree, out: list[str], signal: list[str], detail: list[str],
