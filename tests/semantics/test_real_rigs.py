@@ -1,0 +1,167 @@
+"""The rule labeler on real rigs: hand labels (``real_labels.json``) and one test per error class.
+
+Each error-class test starts from a real corpus rig and changes it as exporters and artists do
+(suffixes, a backpack with a robot arm, a root named ``Bone``, a VRM map), then checks the
+labels against the hand labels of the unchanged rig.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+import pytest
+
+from rigbench.formats.gltf.vrm import vrm_hints
+from rigbench.formats.reading import load
+from rigbench.semantics.labels import RuleLabeler, label_asset
+from rigbench.skeleton import Skeleton
+
+from .real_labels import hand_labels, score, truth
+
+CASUAL = "quaternius-glb/modular_women/Casual.glb"
+VRM = "longtail/gltf-compressed/vrm-addon__extensions_required.vrm"
+
+
+def _scored(corpus, humanoid: bool) -> tuple[int, dict[str, tuple[int, int]]]:
+    pairs, n = [], 0
+    for path, rec in hand_labels().items():
+        if (rec["category"] == "humanoid") != humanoid:
+            continue
+        asset = load(corpus / path)[0]
+        e = label_asset(asset, rec["category"])
+        pairs += [(rec["category"], p, t) for p, t in zip(e.classes, truth(rec, asset.skeleton.names), strict=True)]
+        n += 1
+    return n, score(pairs)
+
+
+def test_humanoid_hand_labels_main_99_auxiliary_90(corpus):
+    n, s = _scored(corpus, humanoid=True)
+    assert n >= 15
+    (main_ok, main_n), (aux_ok, aux_n) = s["main"], s["auxiliary"]
+    assert main_n > 800 and aux_n > 50
+    assert main_ok / main_n >= 0.99, s
+    assert aux_ok / aux_n >= 0.90, s
+
+
+def test_animal_hand_labels_95(corpus):
+    n, s = _scored(corpus, humanoid=False)
+    assert n >= 10
+    ok, total = s["all"]
+    assert total > 400 and ok / total >= 0.95, s
+
+
+def _rig(corpus, path: str, rename=None) -> tuple[Skeleton, list[str]]:
+    sk = load(corpus / path)[0].skeleton
+    expected = truth(hand_labels()[path], sk.names)
+    names = tuple(rename(n) for n in sk.names) if rename else sk.names
+    return Skeleton(sk.joints, sk.parents, names), expected
+
+
+@pytest.mark.parametrize("noise", [lambda n: f"{n}_Armature", lambda n: f"Armature|{n}",
+                                   lambda n: f"Character:{n}", lambda n: f"DEF-{n}", lambda n: f"ORG-{n}"])
+def test_exporter_suffixes_and_prefixes_do_not_change_labels(corpus, noise):
+    sk, expected = _rig(corpus, CASUAL, noise)
+    assert list(RuleLabeler().label(sk, "humanoid")[0]) == expected
+
+
+@pytest.mark.parametrize("path", ["quaternius-glb/modular_men/Beach.glb",
+                                  "quaternius-fbx/Animated_Men_Characters_-_Feb_2019/Male_LongSleeve.fbx",
+                                  "quaternius-fbx/Cowboy_Pack_Patreon_Exclusive/Cowboy.fbx"])
+def test_lower_arm_is_lower_arm_on_both_sides(corpus, path):
+    sk, expected = _rig(corpus, path)
+    classes = RuleLabeler().label(sk, "humanoid")[0]
+    lower = [k for k, n in enumerate(sk.names) if n.startswith("LowerArm.")]
+    assert len(lower) == 2 and [classes[k] for k in lower] == ["lower_arm", "lower_arm"]
+    assert list(classes) == expected
+
+
+def _with_robot_arm(sk: Skeleton, on_backpack: bool) -> tuple[Skeleton, int]:
+    """The rig plus a robot arm (shoulder, upper arm, forearm, hand, two fingers) behind the chest,
+    mounted on a backpack bone or straight on the chest; returns it and the first added joint."""
+    chest = sk.names.index("Chest")
+    joints, parents, names = list(sk.joints), list(sk.parents), list(sk.names)
+
+    def add(name: str, parent: int, offset) -> int:
+        joints.append(np.asarray(joints[parent]) + np.asarray(offset, float))
+        parents.append(parent)
+        names.append(name)
+        return len(names) - 1
+
+    first = len(names)
+    base = add("Backpack", chest, (0.0, 0.0, -0.35)) if on_backpack else chest
+    k = add("Shoulder.L.Robot" if not on_backpack else "RobotShoulder", base, (0.15, 0.2, -0.3))
+    k = add("UpperArm.L.Robot" if not on_backpack else "RobotUpperArm", k, (0.25, 0.3, -0.1))
+    k = add("LowerArm.L.Robot" if not on_backpack else "RobotLowerArm", k, (0.35, 0.1, 0.2))
+    hand = add("Hand.L.Robot" if not on_backpack else "RobotHand", k, (0.25, 0.0, 0.1))
+    add("Index1.L.Robot" if not on_backpack else "RobotIndex1", hand, (0.08, 0.0, 0.05))
+    add("Thumb1.L.Robot" if not on_backpack else "RobotThumb1", hand, (0.03, 0.05, 0.06))
+    return Skeleton(np.array(joints), np.array(parents), tuple(names)), first
+
+
+@pytest.mark.parametrize("on_backpack", [True, False])
+def test_arm_shaped_accessory_is_not_a_third_arm(corpus, on_backpack):
+    sk, expected = _rig(corpus, CASUAL)
+    rig, first = _with_robot_arm(sk, on_backpack)
+    classes = RuleLabeler().label(rig, "humanoid")[0]
+    assert list(classes[:first]) == expected  # the real arms stay arms
+    added = classes[first:]
+    assert set(added) == ({"backpack"} if on_backpack else {"accessory"}), added
+
+
+def test_root_bone_at_the_origin_named_bone_is_the_root(corpus):
+    sk, expected = _rig(corpus, CASUAL, lambda n: "Bone" if n == "Root" else n)
+    assert sk.names[0] == "Bone" and abs(sk.joints[0, 1]) < 0.05  # at the origin, the legs hang off it
+    classes = RuleLabeler().label(sk, "humanoid")[0]
+    assert classes[0] == "root" and classes[sk.names.index("Hips")] == "pelvis"
+    assert list(classes) == expected
+
+
+def _rewrite_glb(data: bytes, edit) -> bytes:
+    n = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + n])
+    edit(doc)
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + n:]
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + rest
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+
+
+def test_vrm_humanoid_map_decides_over_names(corpus, tmp_path):
+    """The VRM's nodes renamed to say nothing or mislead (hand.L called "Head"): the file's
+    humanoid map still labels every mapped joint, with the file map as the signal."""
+    data = (corpus / VRM).read_bytes()
+    misleading = {"hand.L": "Head", "hand.R": "Tail", "chest": "Hair", "foot.L": "Hand.L"}
+
+    def rename(doc):
+        for i, node in enumerate(doc["nodes"]):
+            node["name"] = misleading.get(node.get("name"), f"Bone.{i:03d}")
+
+    out = tmp_path / "renamed.vrm"
+    out.write_bytes(_rewrite_glb(data, rename))
+    clean = load(corpus / VRM)[0]
+    expected = truth(hand_labels()[VRM], clean.skeleton.names)
+    asset = load(out)[0]
+    assert len(asset.label_hints) == 17 and {src for _, _, src in asset.label_hints} == {"vrm0 humanoid"}
+    e = label_asset(asset, "humanoid")
+    assert list(e.classes) == expected
+    assert [s for s, c in zip(e.signals, e.classes) if c != "root"] == ["file map"] * 17
+
+
+def test_vrm1_humanoid_and_spring_groups():
+    doc = {"extensions": {
+        "VRMC_vrm": {"humanoid": {"humanBones": {"hips": {"node": 1}, "leftLowerArm": {"node": 2},
+                                                 "rightThumbDistal": {"node": 3}, "bogus": {"node": 4},
+                                                 "head": {"node": 99}}}},
+        "VRMC_springBone": {"springs": [{"name": "Hair_front", "joints": [{"node": 5}, {"node": 6}]},
+                                        {"name": "Skirt", "joints": [{"node": 7}]},
+                                        {"name": "", "joints": [{"node": 8}]}]}}}
+    assert vrm_hints(doc, 10) == [
+        (1, "pelvis", "vrm1 humanoid"), (2, "lower_arm", "vrm1 humanoid"), (3, "thumb", "vrm1 humanoid"),
+        (5, "hair", "vrm1 spring Hair_front"), (6, "hair", "vrm1 spring Hair_front"),
+        (7, "skirt", "vrm1 spring Skirt"), (8, "auxiliary", "vrm1 spring")]
+    assert vrm_hints({"extensions": {"VRM": {"humanoid": "broken"}}}, 10) == []
+    v0 = {"extensions": {"VRM": {"secondaryAnimation": {"boneGroups": [{"comment": "ribbon", "bones": [4, 50]}]}}}}
+    assert vrm_hints(v0, 10) == [(4, "ribbon", "vrm0 spring ribbon")]
