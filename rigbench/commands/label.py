@@ -106,10 +106,11 @@ def _label_file(path: Path, category: str | None, as_json: bool, labeler: Any, m
 
     from ..tokenization.dataset_ops import label_file
 
-    assets = label_file(path, category, labeler)
     if as_json:
-        typer.echo(json.dumps(assets[0] if len(assets) == 1 else assets))
+        explained = _explain_file(path, category, labeler)
+        typer.echo(json.dumps(explained[0] if len(explained) == 1 else explained))
         return
+    assets = label_file(path, category, labeler)
     console = Console()
     for asset in assets:
         table = Table(title=f"{path.name}: {asset['category']}, {len(asset['joints'])} joints")
@@ -121,6 +122,28 @@ def _label_file(path: Path, category: str | None, as_json: bool, labeler: Any, m
         counts = ", ".join(f"{g} {n}" for g, n in sorted(asset["groups"].items(), key=lambda kv: -kv[1]))
         typer.echo(f"labelled {len(asset['joints'])} joints of {path} as {asset['category']} with the {_which(model)}: "
                    f"{counts}")
+
+
+def _explain_file(path: Path, category: str | None, labeler: Any) -> list[dict[str, Any]]:
+    """Per asset {file, asset_id, category, labeler, groups, joints}; each joint: index, name, parent,
+    class, group and ``signal``, what decided it ("name", "structure", "file map" — a VRM humanoid
+    map or spring group — or "learned"), and ``detail``: the rule that decided, or the map ("vrm0 humanoid")."""
+    from collections import Counter
+
+    from ..formats.reading import load
+    from ..semantics.labels import label_asset
+
+    out = []
+    for asset in load(path):
+        sk = asset.skeleton
+        e = label_asset(asset, category, labeler)
+        joints = [{"index": k, "name": sk.names[k], "parent": int(sk.parents[k]), "class": e.classes[k],
+                   "group": e.groups[k], "signal": e.signals[k], "detail": e.details[k]}
+                  for k in range(sk.n_joints)]
+        out.append({"file": str(path), "asset_id": asset.asset_id, "category": e.category,
+                    "labeler": "rule" if labeler is None else "learned", "groups": dict(Counter(e.groups)),
+                    "signals": dict(Counter(e.signals)), "joints": joints})
+    return out
 
 
 def register(app: typer.Typer) -> None:

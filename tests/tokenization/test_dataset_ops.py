@@ -109,7 +109,10 @@ def test_label_cli_dataset_and_file(fresh_out, built, capsys):
     expected = label_file(glb)[0]
     assert main(["label", str(glb), "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
-    assert got["category"] == "humanoid" and got["joints"] == expected["joints"]
+    assert got["category"] == "humanoid"
+    # --json adds per joint the deciding signal (issue 17); the rest is label_file's.
+    assert [{k: j[k] for k in expected["joints"][0]} for j in got["joints"]] == expected["joints"]
+    assert all(j["signal"] in ("name", "structure", "file map") for j in got["joints"])
     truth = {r["file"]: r["labels"] for r in pq.read_table(built / "raw" / "synth_manifest.parquet").to_pylist()}
     classes = [j["class"] for j in got["joints"]]
     assert sum(a == b for a, b in zip(classes, truth[glb.name])) / len(classes) >= 0.9
