@@ -226,13 +226,13 @@ _COPY = re.compile(r"^(.*)\.\d{3}((?:[._ ]end)?)$", re.I)
 
 def _control_copies(skeleton: Skeleton) -> set[int]:
     """Joints named like another joint plus Blender's duplicate suffix (``pied.001`` beside ``pied``)
-    that hang in another branch of the tree (neither above nor below it, with another parent):
-    copies made for IK targets and poles, not body parts. (Rigify's ``spine.001`` continues
-    ``spine``'s chain: not a copy.)"""
+    that hang straight off the root while their twin hangs in the body: copies made for IK
+    targets and poles, not body parts. (Rigify's ``spine.001`` continues ``spine``'s chain, and
+    a duplicated leg reused as an arm hangs off the body: neither is a copy.)"""
     index = {name: k for k, name in enumerate(skeleton.names)}
     par = skeleton.parents.tolist()
 
-    def above(a: int, b: int) -> bool:  # a is an ancestor of b
+    def above(a: int, b: int) -> bool:  # a is an ancestor of b (or b itself)
         while b >= 0 and b != a:
             b = par[b]
         return b == a
@@ -241,7 +241,7 @@ def _control_copies(skeleton: Skeleton) -> set[int]:
     for k, name in enumerate(skeleton.names):
         m = _COPY.match(name)
         twin = index.get(m.group(1) + m.group(2)) if m else None
-        if twin is not None and twin != k and par[twin] != par[k] and not above(twin, k) and not above(k, twin):
+        if twin is not None and par[k] == 0 and par[twin] != 0 and not above(twin, k) and not above(k, twin):
             out.add(k)
     for k in range(1, len(par)):  # the copies' end joints
         if par[k] in out:
