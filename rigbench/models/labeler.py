@@ -295,18 +295,24 @@ def folder_samples(folder: str | Path, min_joints: int = 5) -> list[Sample]:
     Files found as curation finds them (``discover``: a RigNet pair is one
     input), sorted by path; unreadable files and multi-tree assets are
     skipped. Categories are inferred from the skeletons (raw files carry none).
+    A file's own label map (a VRM humanoid map: ``RiggedAsset.label_hints``)
+    labels the joints it covers.
     """
     from ..curation.discover import discover
     from ..formats.reading import load
+    from ..semantics.labels import label_asset
 
-    pairs: list[tuple[Skeleton, str | None]] = []
+    out: list[Sample] = []
     for inp in discover(folder).inputs:
         try:
             assets = load(inp.abspath)
         except RigbenchError:
             continue
-        pairs += [(a.skeleton, None) for a in assets if a.n_trees == 1 and a.skeleton.n_joints >= min_joints]
-    return rule_samples(pairs)
+        for a in assets:
+            if a.n_trees == 1 and a.skeleton.n_joints >= min_joints:
+                e = label_asset(a)
+                out.append(Sample(a.skeleton, e.category, e.classes))
+    return out
 
 
 # -- training -----------------------------------------------------------------

@@ -134,3 +134,25 @@ def test_load_rejects_configs_that_cannot_build_or_label(trained, tmp_path):
         (run / "labeler.json").write_text(json.dumps(meta))
         with pytest.raises(RigbenchError, match=needle):
             load_labeler(run)
+
+
+def test_folder_samples_take_a_vrm_files_own_map(corpus, tmp_path):
+    """A VRM whose node names mislead ("Head" on the left hand): its training labels come from
+    the file's humanoid map, not from the names."""
+    import json
+    import struct
+
+    from rigbench.models.labeler import folder_samples
+
+    data = (corpus / "longtail/gltf-compressed/vrm-addon__extensions_required.vrm").read_bytes()
+    n = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + n])
+    for node in doc["nodes"]:
+        node["name"] = {"hand.L": "Head", "chest": "Hair"}.get(node.get("name"), node.get("name"))
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + data[20 + n:]
+    (tmp_path / "a.vrm").write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
+    [s] = folder_samples(tmp_path)
+    got = dict(zip(s.skeleton.names, s.classes))
+    assert s.category == "humanoid" and got["Head"] == "hand" and got["Hair"] == "spine" and got["hips"] == "pelvis"

@@ -165,3 +165,22 @@ def test_vrm1_humanoid_and_spring_groups():
     assert vrm_hints({"extensions": {"VRM": {"humanoid": "broken"}}}, 10) == []
     v0 = {"extensions": {"VRM": {"secondaryAnimation": {"boneGroups": [{"comment": "ribbon", "bones": [4, 50]}]}}}}
     assert vrm_hints(v0, 10) == [(4, "ribbon", "vrm0 spring ribbon")]
+
+
+class _Stub:
+    """A labeler that calls every joint "spine", to see when the rules hand over to a fallback."""
+
+    def label(self, skeleton, category=None):
+        return ("spine",) * skeleton.n_joints, ("main",) * skeleton.n_joints
+
+
+def test_fallback_only_for_skeletons_whose_names_say_nothing(corpus):
+    unnamed = load(corpus / "khronos/CesiumMan.glb")[0]  # node_<i> names
+    named = load(corpus / CASUAL)[0]
+    vrm = load(corpus / VRM)[0]
+    rules = RuleLabeler(fallback=_Stub())
+    e = label_asset(unnamed, "humanoid", rules)
+    assert set(e.classes) == {"spine"} and set(e.signals) == {"learned"}
+    assert "spine" not in set(label_asset(named, "humanoid", rules).classes[:1])
+    assert "learned" not in label_asset(named, "humanoid", rules).signals
+    assert "learned" not in label_asset(vrm, "humanoid", rules).signals
