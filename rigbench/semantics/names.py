@@ -57,6 +57,7 @@ _PREFIXES = (
     (re.compile(r"^cc_base_", re.I), "cc"),
     (re.compile(r"^character\d*_", re.I), "hik"),
 )
+_MIXAMO_NS = re.compile(r"mixamorig(\d*):", re.I)  # "mixamorig1:" is a prefix, not a namespace to drop
 _VROID_SIDE = re.compile(r"^j_(?:bip|sec|adj)_([clr])_", re.I)
 _SPLIT = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+|[^\W\d_]+")
 _SIDES = {"l": "left", "left": "left", "lf": "left", "gauche": "left",
@@ -139,7 +140,7 @@ def normalize_name(name: str) -> NormalizedName:
     if not text.isascii():  # (ASCII names, nearly all, have no accents to take off)
         text = "".join(_unaccent(c) if "\u00c0" <= c <= "\u024f" else c for c in text)
     # Paths (USD "Hips/Torso"), Blender "Armature|Bone", namespaces "ns:bone".
-    text = re.split(r"[/|:\\]", text.replace("mixamorig:", "mixamorig_"))[-1] or text
+    text = re.split(r"[/|:\\]", _MIXAMO_NS.sub(r"mixamorig\1_", text))[-1] or text
     side = None
     vroid = _VROID_SIDE.match(text)
     if vroid and vroid.group(1).lower() in "lr":

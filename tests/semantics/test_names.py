@@ -113,3 +113,24 @@ def test_convention_prefix_disambiguates():
     assert table.lookup(normalize_name("Bip01 L Finger0"))[0] == "thumb"
     assert table.lookup(normalize_name("Bip01 L Finger42"))[0] == "pinky"
     assert table.lookup(normalize_name("Bone.001")) == (None, False)
+
+
+@pytest.mark.parametrize("raw, cls, side", [
+    ("thigh.r_Armature", "upper_leg", "right"), ("brow1.r_Armature", "face", "right"),
+    ("pelvis_Armature", "pelvis", None), ("backpack_Armature", "backpack", None),
+    ("Armature|DEF-forearm.L.001", "lower_arm", "left"), ("ns:mixamorig:LeftHand", "hand", "left"),
+    ("mixamorig1:LeftForeArm", "lower_arm", "left"), ("J_Bip_C_Hips", "pelvis", None),
+    ("J_Sec_Hair1_01", "hair", None), ("ORG-upper_arm.R", "upper_arm", "right"),
+    ("Character:LowerArm.L.001", "lower_arm", "left"), ("RobotArmature", "root", None),
+    ("Root_Armature", "root", None), ("lowerarm_l_Armature", "lower_arm", "left"),
+])
+def test_exporter_noise_leaves_the_class_and_side(raw, cls, side):
+    from rigbench.semantics.labels import name_class
+
+    n = normalize_name(raw)
+    assert name_class(n, "humanoid")[0] == cls and n.side == side
+
+
+def test_mixamo_numbered_prefix_keeps_its_family():
+    assert normalize_name("mixamorig1:LeftForeArm").family == "mixamo"
+    assert normalize_name("mixamorig:Hips").family == "mixamo"
