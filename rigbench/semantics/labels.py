@@ -11,6 +11,13 @@ class, the others take the structural class. Classes and groups come from
 ``manifests/taxonomy.json``: humanoid classes for category ``humanoid``,
 tetrapod classes for every other category. A learned labeler implements
 the same ``Labeler`` protocol.
+
+A file's own map decides before names (``RuleLabeler.explain``'s ``hints``:
+the VRM humanoid map and spring groups the glTF reader puts in
+``RiggedAsset.label_hints``; ``label_asset`` passes them), and for humanoids
+``resolve.resolve_humanoid`` lets the body plan overrule names that
+contradict it (one pelvis, two arms, limbs off auxiliary parts). ``explain``
+says per joint which signal decided: name, structure, file map or learned.
 """
 
 from __future__ import annotations
@@ -260,7 +267,7 @@ SIGNALS = ("name", "structure", "file map", "learned")  # what decided a joint's
 class Explained:
     """Per-joint classes, groups and the signal that decided each (one of ``SIGNALS``).
 
-    detail: per joint, where the signal came from: the file map's source
+    details: per joint, where the signal came from: the file map's source
     ("vrm0 humanoid", "vrm1 spring hair"), the rule that overrode a name
     ("structure: one pelvis"), or "".
     """
