@@ -36,6 +36,7 @@ COMMAND_MODULES = (
     "baseline",
     "curate",
     "export",
+    "export_inputs",
     "inspect",
     "label",
     "leaderboard",

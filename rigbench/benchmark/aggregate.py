@@ -32,6 +32,7 @@ __all__ = [
     "bootstrap_means",
     "compare_results",
     "higher_is_better",
+    "mismatches",
     "paired_difference",
     "summarize",
 ]
@@ -90,11 +91,21 @@ def _f(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 
 
+def _forest_share(table: pa.Table, ok: np.ndarray) -> float | None:
+    if "n_trees" not in table.column_names or not ok.any():
+        return None
+    trees = np.asarray([t or 1 for t in table.column("n_trees").to_pylist()])
+    return float((trees[ok] > 1).mean())
+
+
 def summarize(table: pa.Table, meta: ResultsMeta, *, n_boot: int = 1000, seed: int = 0) -> dict:
     """The summary JSON of one results table.
 
-    ``{"method", "protocol", "taus", "split", "frame", "n_boot", "seed",
+    ``{"method", "protocol", "taus", "split", "frame", "peer_preprocess",
+    "dataset_fingerprint", "split_fingerprint", "n_boot", "seed",
     "counts": {"assets", "valid", "failed", "failures": {reason: n}, "unknown_ids"},
+    "files": {"scored", "failed", "unmatched", "ignored"}, "unmatched": [[file, why]],
+    "forest_share" (share of valid predictions with several trees), "misfit", "likely_frame",
     "metrics": {column: {"higher_is_better", "mean", "ci", "valid_mean", "valid_ci"}},
     "by_category" / "by_joint_bin" / "by_format": {value: {"n", "failed", "metrics": {...}}}}``.
     """
@@ -112,7 +123,11 @@ def summarize(table: pa.Table, meta: ResultsMeta, *, n_boot: int = 1000, seed: i
         "taus": list(meta.taus),
         "split": meta.split,
         "frame": meta.frame,
+        "peer_preprocess": meta.peer_preprocess,
         "gt": meta.gt,
+        "dataset_fingerprint": meta.dataset_fingerprint,
+        "split_fingerprint": meta.split_fingerprint,
+        "inputs": meta.inputs,
         "n_boot": n_boot,
         "seed": seed,
         "counts": {
@@ -122,8 +137,13 @@ def summarize(table: pa.Table, meta: ResultsMeta, *, n_boot: int = 1000, seed: i
             "failures": reasons,
             "unknown_ids": len(meta.unknown_ids),
         },
+        "files": dict(meta.files),
+        "forest_share": _forest_share(table, ok),
+        "misfit": meta.misfit,
+        "likely_frame": meta.likely_frame,
         "metrics": metrics,
         "unknown_ids": list(meta.unknown_ids),
+        "unmatched": [list(x) for x in meta.unmatched],
     }
     for key in BREAKDOWNS:
         labels = np.asarray(table.column(key).to_pylist(), dtype=object)
@@ -161,21 +181,50 @@ def paired_difference(a: np.ndarray, b: np.ndarray, n_boot: int = 1000, seed: in
     return {"mean_a": a.mean(axis=0), "mean_b": b.mean(axis=0), "diff": diff, "lo": lo, "hi": hi, "p": p}
 
 
+_SAME = (("dataset_fingerprint", "dataset"), ("split", "split"), ("split_fingerprint", "split assignment"),
+         ("protocol", "protocol"), ("peer_preprocess", "peer preprocessing"))
+
+
+def mismatches(metas: Sequence[ResultsMeta], labels: Sequence[str]) -> list[str]:
+    """What keeps results from being ranked or paired: one phrase per differing field, [] when none.
+
+    Results must share the ground-truth dataset (fingerprint), split (name
+    and assignment fingerprint), protocol and peer preprocessing. A
+    fingerprint that one side lacks (results from before they were
+    recorded) is not held against it.
+    """
+    out = []
+    first = metas[0]
+    for meta, label in zip(metas[1:], labels[1:]):
+        for key, what in _SAME:
+            x, y = getattr(first, key), getattr(meta, key)
+            if key.endswith("fingerprint") and (x is None or y is None):
+                continue
+            if x != y:
+                show = (lambda v: str(v)[:12]) if key.endswith("fingerprint") else repr
+                out.append(f"{label} has {what} {show(y)} but {labels[0]} {show(x)}")
+    return out
+
+
 def compare_results(
-    a: tuple[pa.Table, ResultsMeta], b: tuple[pa.Table, ResultsMeta], *, n_boot: int = 1000, seed: int = 0
+    a: tuple[pa.Table, ResultsMeta], b: tuple[pa.Table, ResultsMeta], *, n_boot: int = 1000, seed: int = 0,
+    force: bool = False, labels: tuple[str, str] = ("A", "B"),
 ) -> dict:
     """Paired bootstrap of B - A per metric over the assets both tables scored.
 
-    Both must use the same protocol and split; metrics are those of the taus
-    both have. Returns ``{"a", "b", "n", "only_a", "only_b", "metrics": {column:
+    Both must be scored on the same dataset, split, protocol and
+    preprocessing (``mismatches``), else a one-line ``RigbenchError``;
+    ``force`` pairs them anyway and lists what differs under ``"forced"``.
+    Metrics are those of the taus both have. Returns ``{"a", "b", "n", "only_a", "only_b", "metrics": {column:
     {"higher_is_better", "mean_a", "mean_b", "diff", "ci", "p", "better"}}}`` where
-    ``better`` names the method the difference favours ("a", "b" or "tie").
+    ``better`` names the method the difference favours ("a" or "b") only
+    when the paired 95% CI excludes zero, else "tie"; the CI and ``p`` come
+    from the same bootstrap resamples.
     """
     (ta, ma), (tb, mb) = a, b
-    if ma.protocol != mb.protocol:
-        raise RigbenchError(f"results use different protocols: {ma.protocol!r} vs {mb.protocol!r}")
-    if ma.split != mb.split:
-        raise RigbenchError(f"results score different splits: {ma.split!r} vs {mb.split!r}")
+    differ = mismatches([ma, mb], list(labels))
+    if differ and not force:
+        raise RigbenchError(f"cannot pair these results: {differ[0]} (--force to pair them anyway)")
     taus = [t for t in ma.taus if any(f"{t:g}" == f"{u:g}" for u in mb.taus)]
     cols = metric_columns(taus)
     ids_a, ids_b = ta.column("asset_id").to_pylist(), tb.column("asset_id").to_pylist()
@@ -190,7 +239,9 @@ def compare_results(
     metrics = {}
     for k, c in enumerate(cols):
         hib = higher_is_better(c)
-        better = "tie" if r["diff"][k] == 0 else ("b" if (r["diff"][k] > 0) == hib else "a")
+        lo, hi = r["lo"][k], r["hi"][k]
+        clear = lo > 0 or hi < 0  # the interval excludes zero
+        better = "tie" if not clear else ("b" if (r["diff"][k] > 0) == hib else "a")
         metrics[c] = {
             "higher_is_better": hib,
             "mean_a": float(r["mean_a"][k]),
@@ -208,6 +259,7 @@ def compare_results(
         "only_b": len(ids_b) - len(both),
         "n_boot": n_boot,
         "seed": seed,
+        "forced": differ,
         "metrics": metrics,
     }
 

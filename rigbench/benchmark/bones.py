@@ -18,10 +18,16 @@ import numpy as np
 __all__ = [
     "EXACT_STEP",
     "RIGNET_STEP",
+    "UNIRIG_SAMPLES",
+    "bone_pairs",
     "bone_segments",
     "min_dist_points_to_segments",
     "sample_bones_midpoint",
     "sample_bones_rignet",
+    "sample_segments_midpoint",
+    "sample_segments_rignet",
+    "sample_segments_unirig",
+    "segments_of_pairs",
 ]
 
 # The RigNet / MagicArticulate / Puppeteer sampling step in the normalized
@@ -33,6 +39,32 @@ RIGNET_STEP = 0.005
 # O(step^2) each; measured against step 1e-5 it stays below 1e-6 on random
 # skeletons (tests/benchmark/test_metrics.py) at ~4 ms an asset.
 EXACT_STEP = 0.001
+# UniRig's `sample_bones`: a fixed number of samples per bone, whatever its length.
+UNIRIG_SAMPLES = 100
+
+
+def bone_pairs(parents: np.ndarray) -> np.ndarray:
+    """(B, 2) int64 (parent, child) index pairs of a parents array, in child-index order."""
+    parents = np.asarray(parents, np.int64)
+    child = np.flatnonzero(parents >= 0)
+    return np.stack([parents[child], child], axis=1)
+
+
+def segments_of_pairs(joints: np.ndarray, pairs: np.ndarray, *, lone: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Segment endpoints ``(heads, tails)``, each (B, 3), of bones given as (B, 2) (parent, child) pairs.
+
+    With ``lone`` (protocols ``rignet`` and ``exact``) one (joint, joint)
+    segment follows for every joint on no bone, so that a skeleton always
+    has a segment; without it (protocol ``unirig``) such joints are skipped.
+    """
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    heads, tails = joints[pairs[:, 0]], joints[pairs[:, 1]]
+    if not lone:
+        return heads, tails
+    has_bone = np.zeros(len(joints), dtype=bool)
+    has_bone[pairs.ravel()] = True
+    single = np.flatnonzero(~has_bone)
+    return np.concatenate([heads, joints[single]]), np.concatenate([tails, joints[single]])
 
 
 def bone_segments(joints: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -42,14 +74,17 @@ def bone_segments(joints: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, 
     each (B, 3): parent positions and child positions, bones in child-index
     order, then one (joint, joint) segment per joint that is on no bone.
     """
-    child = np.flatnonzero(parents >= 0)
-    has_bone = np.zeros(len(joints), dtype=bool)
-    has_bone[child] = True
-    has_bone[parents[child]] = True
-    lone = np.flatnonzero(~has_bone)
-    heads = np.concatenate([joints[parents[child]], joints[lone]])
-    tails = np.concatenate([joints[child], joints[lone]])
-    return heads, tails
+    return segments_of_pairs(joints, bone_pairs(parents))
+
+
+def sample_segments_unirig(heads: np.ndarray, tails: np.ndarray, n: int = UNIRIG_SAMPLES) -> np.ndarray:
+    """S(bones) of protocol ``unirig``: (B * n, 3) points.
+
+    For bone p->c the points c (1 - l) + p l for l = i / n, i = 0..n-1: the
+    child end is a sample, the parent end is not (UniRig's `sample_bones`).
+    """
+    lam = (np.arange(n, dtype=np.float64) / n)[None, :, None]  # (1, n, 1)
+    return (tails[:, None, :] * (1.0 - lam) + heads[:, None, :] * lam).reshape(-1, 3)
 
 
 def sample_bones_rignet(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
@@ -64,7 +99,11 @@ def sample_bones_rignet(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
     the step divided by n + 1e-30, which equals n for n >= 1 and keeps n = 0
     finite), so every sample point is bit-identical to theirs.
     """
-    heads, tails = bone_segments(joints, parents)
+    return sample_segments_rignet(*bone_segments(joints, parents))
+
+
+def sample_segments_rignet(heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
+    """``sample_bones_rignet`` for explicit (B, 3) segment endpoints."""
     ray = tails - heads
     length = np.sqrt(np.sum((heads - tails) ** 2, axis=1))
     n = np.round(length / RIGNET_STEP)
@@ -79,6 +118,13 @@ def sample_bones_rignet(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
 def sample_bones_midpoint(
     joints: np.ndarray, parents: np.ndarray, step: float = EXACT_STEP
 ) -> tuple[np.ndarray, np.ndarray]:
+    """``sample_segments_midpoint`` of a skeleton's bones (degenerate bones included)."""
+    return sample_segments_midpoint(*bone_segments(joints, parents), step=step)
+
+
+def sample_segments_midpoint(
+    heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP
+) -> tuple[np.ndarray, np.ndarray]:
     """Arc-length quadrature nodes of the bones for protocol ``exact``.
 
     Each bone of length L is cut into n = max(1, ceil(L / step)) equal pieces;
@@ -87,7 +133,6 @@ def sample_bones_midpoint(
     over the skeleton by arc length. When the total length is 0 (one joint, or
     all joints coincide) every node gets weight 1: the mean over the points.
     """
-    heads, tails = bone_segments(joints, parents)
     length = np.sqrt(np.sum((tails - heads) ** 2, axis=1))
     counts = np.maximum(1, np.ceil(length / step)).astype(np.int64)
     owner = np.repeat(np.arange(len(heads)), counts)

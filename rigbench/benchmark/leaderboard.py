@@ -22,7 +22,7 @@ import pyarrow.parquet as pq
 
 from ..dataset.reader import split_files
 from ..errors import RigbenchError
-from .aggregate import summarize
+from .aggregate import mismatches, summarize
 from .scoring import ResultsMeta, read_results
 
 __all__ = ["Report", "build_leaderboard", "markdown_table", "rank"]
@@ -37,6 +37,7 @@ class Report:
     html: Path
     n_images: int
     renderer: str  # "pyvista", "matplotlib" or "none" (no gallery)
+    forced: list[str]  # what differs between results ranked with force=True
 
 
 def rank(summaries: list[dict], f1: str) -> list[int]:
@@ -115,17 +116,15 @@ def _group_key(g: str) -> tuple[float, str]:
         return np.inf, g
 
 
-def _common(metas: list[ResultsMeta], paths: list[Path]) -> str:
+def _common(metas: list[ResultsMeta], paths: list[Path], force: bool) -> tuple[str, list[str]]:
+    """The first tau all results share, and what differs between them (refused unless ``force``)."""
     first = metas[0]
-    for meta, path in zip(metas[1:], paths[1:]):
-        if meta.protocol != first.protocol or meta.split != first.split:
-            raise RigbenchError(
-                f"{path}: scored with protocol {meta.protocol!r} on split {meta.split!r}, but {paths[0]} "
-                f"with {first.protocol!r} on {first.split!r}; a leaderboard compares like with like"
-            )
+    differ = mismatches(metas, [str(p) for p in paths])
+    if differ and not force:
+        raise RigbenchError(f"cannot rank these results together: {differ[0]} (--force to rank them anyway)")
     for t in first.taus:
         if all(any(f"{t:g}" == f"{u:g}" for u in m.taus) for m in metas):
-            return f"{t:g}"
+            return f"{t:g}", differ
     raise RigbenchError("the results share no tau; score them with a common --tau")
 
 
@@ -177,15 +176,16 @@ def _gallery(tables, metas, gt: Path | None, tau: str, img: Path, order: list[in
             f1 = t.column(f"f1@{tau}")[r].as_py()
             cd = t.column("cd_j2j")[r].as_py()
             failure = t.column("failure")[r].as_py()
-            caption = f"{meta.method} {label}: {asset_id[:12]} F1 {f1:.3f} CD-J2J {100 * cd:.2f}"
+            name = t.column("name")[r].as_py() if "name" in t.column_names else None
+            caption = f"{meta.method} {label}: {name or asset_id[:12]} F1 {f1:.3f} CD-J2J {100 * cd:.2f}"
             caption += f" (failed: {failure})" if failure else ""
             png = render_pair(np.asarray(g["vertices"]), np.asarray(g["faces"]),
                               (np.asarray(g["joints"]), np.asarray(g["parents"])),
                               None if pj is None else (np.asarray(pj), np.asarray(pp)),
                               title=f"{meta.method} {label}", backend=backend)
-            name = f"gallery-{k}-{label}.png"
-            (img / name).write_bytes(png)
-            items.append((meta.method, caption, name))
+            png_name = f"gallery-{k}-{label}.png"
+            (img / png_name).write_bytes(png)
+            items.append((meta.method, caption, png_name))
     note = "" if backend == "pyvista" else "renders drawn with matplotlib (pyvista could not render off-screen here)"
     return items, backend, note
 
@@ -208,8 +208,13 @@ figcaption{font-size:12px}.note{color:#555;font-size:13px}"""
 
 
 def build_leaderboard(results: list[str | Path], out: str | Path, *, gt: str | Path | None = None,
-                      n_boot: int = 1000, seed: int = 0, gallery: bool = True) -> Report:
-    """Write ``out/leaderboard.md``, ``out/index.html`` and ``out/img/*.png`` from results Parquets."""
+                      n_boot: int = 1000, seed: int = 0, gallery: bool = True, force: bool = False) -> Report:
+    """Write ``out/leaderboard.md``, ``out/index.html`` and ``out/img/*.png`` from results Parquets.
+
+    Results from different datasets, splits, protocols or preprocessing are
+    refused with one line; ``force`` ranks them anyway and the page says
+    what differs.
+    """
     from .plots import category_bars, metric_vs_joints
 
     if not results:
@@ -217,7 +222,7 @@ def build_leaderboard(results: list[str | Path], out: str | Path, *, gt: str | P
     paths = [Path(p) for p in results]
     loaded = [read_results(p) for p in paths]
     tables, metas = [t for t, _ in loaded], [m for _, m in loaded]
-    tau = _common(metas, paths)
+    tau, differ = _common(metas, paths, force)
     summaries = [summarize(t, m, n_boot=n_boot, seed=seed) for t, m in loaded]
     order = rank(summaries, f"f1@{tau}")
     out = Path(out)
@@ -243,6 +248,10 @@ def build_leaderboard(results: list[str | Path], out: str | Path, *, gt: str | P
     about = (f"split `{meta0.split}`, protocol `{meta0.protocol}`, tau {tau}, {summaries[0]['counts']['assets']} "
              f"assets; means include failures (F1 = 0, chamfers of one joint at the box centre); "
              f"95% bootstrap CIs ({n_boot} resamples, seed {seed}); chamfers in units of 1e-2 of the box.")
+    if meta0.peer_preprocess != "none":
+        about += f" Both sides preprocessed as {meta0.peer_preprocess}."
+    if differ:
+        about += (" FORCED (--force): these results are not comparable as scored: " + "; ".join(differ) + ".")
     md = ["# rigbench leaderboard", "", about, "", markdown_table(*main), "## By category", "",
           markdown_table(*cats), "## By joint count", "", markdown_table(*bins), "## Plots", ""]
     md += [f"![{n}](img/{n})" for n in plots]
@@ -266,4 +275,4 @@ def build_leaderboard(results: list[str | Path], out: str | Path, *, gt: str | P
     ]
     (out / "index.html").write_text("\n".join(page))
     return Report([summaries[i]["method"] for i in order], out / "leaderboard.md", out / "index.html",
-                  len(plots) + len(items), backend)
+                  len(plots) + len(items), backend, differ)

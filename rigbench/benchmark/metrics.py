@@ -17,7 +17,14 @@ Conventions every function here shares:
 - ``protocol="rignet"`` (default) samples bones as RigNet / MagicArticulate /
   Puppeteer do and measures point-to-sample distances; ``protocol="exact"``
   measures point-to-segment distances analytically (``cd_j2b``) and the
-  arc-length chamfer between the bone sets (``cd_b2b``).
+  arc-length chamfer between the bone sets (``cd_b2b``); ``protocol="unirig"``
+  is UniRig's evaluation (``src/system/metrics.py``): 100 samples per bone,
+  ``c (1 - l) + p l`` for ``l = i / 100``, i = 0..99 (the parent end is not a
+  sample), every bone weighted the same, no degenerate bone for a joint on no
+  bone (UniRig drops the root's self-bone), J2J as the others. UniRig divides
+  each chamfer by the width of its coordinate range ([-1, 1]: 2), which is the
+  same number as measuring in this unit box. A skeleton with no bone at all
+  (one joint) is sampled at its joints, where UniRig's code has no value.
 
 ``METRICS`` lists every metric with its direction; ``score_pair`` computes
 them all for one asset, sharing the distance matrix, samples and KD-trees.
@@ -34,7 +41,14 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from ..errors import InvalidSkeletonError, NonFiniteError
-from .bones import bone_segments, min_dist_points_to_segments, sample_bones_midpoint, sample_bones_rignet
+from .bones import (
+    bone_pairs,
+    min_dist_points_to_segments,
+    sample_segments_midpoint,
+    sample_segments_rignet,
+    sample_segments_unirig,
+    segments_of_pairs,
+)
 
 __all__ = [
     "DEFAULT_TAU",
@@ -49,11 +63,12 @@ __all__ = [
     "f1",
     "precision",
     "recall",
+    "score_bones",
     "score_pair",
 ]
 
 DEFAULT_TAU = 0.01
-PROTOCOLS = ("rignet", "exact")
+PROTOCOLS = ("rignet", "exact", "unirig")
 
 Tau = float | Sequence[float] | np.ndarray
 
@@ -209,8 +224,14 @@ def accuracy(pred_joints, gt_joints, tau: Tau = DEFAULT_TAU) -> float | np.ndarr
 
 
 # ------------------------------------------------------------------ chamfers
-def _chamfer_rignet(pj, pp, gj, gp) -> tuple[float, float]:
-    sp, sg = sample_bones_rignet(pj, pp), sample_bones_rignet(gj, gp)
+# Each takes (pred joints, pred bone pairs (B, 2), gt joints, gt bone pairs).
+def _chamfer_rignet(pj, pb, gj, gb) -> tuple[float, float]:
+    sp, sg = sample_segments_rignet(*segments_of_pairs(pj, pb)), sample_segments_rignet(*segments_of_pairs(gj, gb))
+    return _sampled(pj, sp, gj, sg)
+
+
+def _sampled(pj, sp, gj, sg) -> tuple[float, float]:
+    """(J2B, B2B) from the joints and the bone samples of both sides, nearest-sample distances."""
     tp, tg = cKDTree(sp), cKDTree(sg)
     dp = tg.query(np.concatenate([pj, sp]), k=1)[0]  # prediction -> S(B_G)
     dg = tp.query(np.concatenate([gj, sg]), k=1)[0]  # ground truth -> S(B_P)
@@ -220,11 +241,20 @@ def _chamfer_rignet(pj, pp, gj, gp) -> tuple[float, float]:
     return j2b, b2b
 
 
-def _chamfer_exact(pj, pp, gj, gp) -> tuple[float, float]:
-    hp, tp = bone_segments(pj, pp)
-    hg, tg = bone_segments(gj, gp)
-    qp, wp = sample_bones_midpoint(pj, pp)
-    qg, wg = sample_bones_midpoint(gj, gp)
+def _unirig_samples(joints, pairs) -> np.ndarray:
+    heads, tails = segments_of_pairs(joints, pairs, lone=False)
+    return sample_segments_unirig(heads, tails) if len(heads) else joints
+
+
+def _chamfer_unirig(pj, pb, gj, gb) -> tuple[float, float]:
+    return _sampled(pj, _unirig_samples(pj, pb), gj, _unirig_samples(gj, gb))
+
+
+def _chamfer_exact(pj, pb, gj, gb) -> tuple[float, float]:
+    hp, tp = segments_of_pairs(pj, pb)
+    hg, tg = segments_of_pairs(gj, gb)
+    qp, wp = sample_segments_midpoint(hp, tp)
+    qg, wg = sample_segments_midpoint(hg, tg)
     dp = min_dist_points_to_segments(np.concatenate([pj, qp]), hg, tg)
     dg = min_dist_points_to_segments(np.concatenate([gj, qg]), hp, tp)
     n_p, n_g = len(pj), len(gj)
@@ -237,14 +267,15 @@ def _j2j(d: np.ndarray) -> float:
     return 0.5 * (float(np.mean(d.min(axis=1))) + float(np.mean(d.min(axis=0))))
 
 
-_CHAMFERS = {"rignet": _chamfer_rignet, "exact": _chamfer_exact}
+_CHAMFERS = {"rignet": _chamfer_rignet, "exact": _chamfer_exact, "unirig": _chamfer_unirig}
 
 
 def _bone_chamfers(pred_joints, pred_parents, gt_joints, gt_parents, protocol: str) -> tuple[float, float]:
     if protocol not in _CHAMFERS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     pj, pp, gj, gp = _inputs(pred_joints, pred_parents, gt_joints, gt_parents)
-    return _CHAMFERS[protocol](*_or_centre(pj, pp), gj, gp)
+    pj, pp = _or_centre(pj, pp)
+    return _CHAMFERS[protocol](pj, bone_pairs(pp), gj, bone_pairs(gp))
 
 
 def cd_j2j(pred_joints, gt_joints) -> float:
@@ -265,7 +296,8 @@ def cd_j2b(pred_joints, pred_parents, gt_joints, gt_parents, *, protocol: str = 
     ``rignet``: dist(x, B) = min over S(B), the bone samples of
     ``bones.sample_bones_rignet`` (step 0.005, n = round(len / 0.005),
     half-to-even, both ends). ``exact``: dist(x, B) = min over the bones'
-    segments, analytically.
+    segments, analytically. ``unirig``: min over 100 samples per bone,
+    ``c (1 - l) + p l``, l = i / 100 for i = 0..99.
     """
     return _bone_chamfers(pred_joints, pred_parents, gt_joints, gt_parents, protocol)[0]
 
@@ -279,7 +311,8 @@ def cd_b2b(pred_joints, pred_parents, gt_joints, gt_parents, *, protocol: str = 
     ``exact``: ½ (mean_{x in B_P} dist(x, B_G) + the reverse), means by arc
     length, dist to segments analytic, integrated by the midpoint rule at step
     ``bones.EXACT_STEP`` (0.001); a skeleton of zero total length is averaged
-    over its joints instead.
+    over its joints instead. ``unirig``: the chamfer between the 100-per-bone
+    samples (``cd_j2b``), each bone weighing the same whatever its length.
     """
     return _bone_chamfers(pred_joints, pred_parents, gt_joints, gt_parents, protocol)[1]
 
@@ -332,16 +365,39 @@ def score_pair(
     function on its own; faster, since the (P, G) distance matrix, the bone
     samples and their KD-trees are built once.
     """
+    pj, pp, gj, gp = _inputs(pred_joints, pred_parents, gt_joints, gt_parents)
+    return score_bones(pj, bone_pairs(pp), gj, bone_pairs(gp), taus=taus, protocol=protocol)
+
+
+def score_bones(
+    pred_joints, pred_bones, gt_joints, gt_bones, *, taus: Tau = (DEFAULT_TAU,), protocol: str = "rignet"
+) -> dict[str, float | np.ndarray]:
+    """``score_pair`` for skeletons given as joints and (B, 2) (parent, child) bone index pairs.
+
+    The peers' form: a joint may have several parents after their
+    preprocessing (``peer_preprocess``). An empty prediction is scored as a
+    one-joint prediction at the box centre, as in ``score_pair``.
+    """
     t, scalar = _taus(taus)
     if protocol not in _CHAMFERS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
-    pj, pp, gj, gp = _inputs(pred_joints, pred_parents, gt_joints, gt_parents)
+    pj = _check_joints(pred_joints, "prediction")
+    gj = _gt_nonempty(_check_joints(gt_joints, "ground truth"))
+    pb = _check_pairs(pred_bones, len(pj), "prediction")
+    gb = _check_pairs(gt_bones, len(gj), "ground truth")
     d = _distances(pj, gj)
     result: dict[str, float | np.ndarray] = {k: _out(v, scalar) for k, v in _nearest(d, t).items()}
     result["accuracy"] = _out(_matched(d, t), scalar)
     if len(pj) == 0:
-        pj, pp = _or_centre(pj, pp)
+        pj, pb = np.zeros((1, 3)), np.zeros((0, 2), np.int64)
         d = _distances(pj, gj)
     result["cd_j2j"] = _j2j(d)
-    result["cd_j2b"], result["cd_b2b"] = _CHAMFERS[protocol](pj, pp, gj, gp)
+    result["cd_j2b"], result["cd_b2b"] = _CHAMFERS[protocol](pj, pb, gj, gb)
     return result
+
+
+def _check_pairs(pairs, n: int, who: str) -> np.ndarray:
+    b = np.asarray(pairs).reshape(-1, 2)
+    if b.size and (not np.issubdtype(b.dtype, np.integer) or b.min() < 0 or b.max() >= n):
+        raise InvalidSkeletonError(None, f"{who} bones must be (B, 2) joint indices in [0, {n})")
+    return b.astype(np.int64)

@@ -2,8 +2,14 @@
 
 ``read_ground_truth`` reads a curated dataset's split shards
 (``OUT/splits/{split}-*.parquet``, coordinates in the normalized frame);
-``score_predictions`` scores every ground-truth asset with ``score_pair``
-and returns a ``RESULTS_SCHEMA`` table. An asset whose prediction is
+``score_predictions`` maps each prediction from its ``frame`` to the
+normalized one (``frames``), optionally applies a peer's preprocessing to
+both sides (``peer_preprocess``), scores every ground-truth asset with
+``metrics.score_bones`` and returns a ``RESULTS_SCHEMA`` table (plus the
+columns ``name``, ``n_trees``, ``pred_file``) whose metadata records what
+it was scored against: the dataset and split fingerprints, split,
+protocol, taus, frame and preprocessing, and the four-way file accounting
+(scored, failed, unmatched, ignored). An asset whose prediction is
 missing or invalid is a **failure**: its row keeps the reason and carries
 the values of an empty prediction (P = R = F1 = accuracy = 0, chamfers of one
 joint at the box centre), so means over the table penalise it. Aggregation
@@ -24,7 +30,10 @@ import pyarrow.parquet as pq
 from ..dataset.reader import split_files
 from ..errors import RigbenchError
 from ..schema import results_schema
-from .metrics import DEFAULT_TAU, METRICS, PROTOCOLS, score_pair
+from .frames import FRAMES, affine, fit_problem
+from .inputs import InputsIndex
+from .metrics import DEFAULT_TAU, METRICS, PROTOCOLS, score_bones
+from .peer_preprocess import PEER_PREPROCESS, preprocess
 from .predictions import Prediction, PredictionSet
 
 __all__ = [
@@ -42,7 +51,6 @@ __all__ = [
     "write_results",
 ]
 
-FRAMES = ("normalized", "original")
 # Joint-count bin edges (the paper's density levels, docs/split.md).
 JOINT_BINS = (5, 50, 150)
 PER_TAU = tuple(name for name, spec in METRICS.items() if spec.per_tau)
@@ -67,6 +75,7 @@ class GroundTruth:
     root: Path
     split: str
     asset_ids: list[str]
+    source: list[str]
     category: list[str]
     format: list[str]
     joints: list[np.ndarray]
@@ -86,7 +95,7 @@ def read_ground_truth(root: str | Path, split: str = "test", *, columns: Sequenc
     """
     root = Path(root)
     files = split_files(root, split)
-    cols = ["asset_id", "category", "format", "joints", "parents", "center", "scale"]
+    cols = ["asset_id", "source", "category", "format", "joints", "parents", "center", "scale"]
     try:
         table = pa.concat_tables([pq.read_table(f, columns=cols) for f in files])
     except (OSError, pa.ArrowException) as err:
@@ -102,6 +111,7 @@ def read_ground_truth(root: str | Path, split: str = "test", *, columns: Sequenc
         root=root,
         split=split,
         asset_ids=table.column("asset_id").to_pylist(),
+        source=table.column("source").to_pylist(),
         category=table.column("category").to_pylist(),
         format=table.column("format").to_pylist(),
         joints=[flat[offsets[i] : offsets[i + 1]] for i in range(n)],
@@ -113,7 +123,14 @@ def read_ground_truth(root: str | Path, split: str = "test", *, columns: Sequenc
 
 @dataclass(frozen=True)
 class ResultsMeta:
-    """What a results table was scored with; stored in its Parquet metadata."""
+    """What a results table was scored with; stored in its Parquet metadata.
+
+    ``files``: the four-way accounting of the predictions' files (or rows),
+    ``{"scored", "failed", "unmatched", "ignored"}``; ``unmatched``: (file,
+    why) pairs; ``misfit``: how many valid predictions did not fit the frame
+    and ``likely_frame`` the frame they would fit. Fields added after the
+    first release have defaults, so older results still read.
+    """
 
     method: str
     protocol: str
@@ -124,16 +141,28 @@ class ResultsMeta:
     predictions: str
     unknown_ids: tuple[str, ...] = field(default=())  # predicted ids not in the split
     ignored: tuple[str, ...] = field(default=())  # files in the folder that name no prediction
+    dataset_fingerprint: str | None = None
+    split_fingerprint: str | None = None
+    peer_preprocess: str = "none"
+    inputs: str | None = None
+    files: dict = field(default_factory=dict)
+    unmatched: tuple[tuple[str, str], ...] = field(default=())
+    misfit: int = 0
+    likely_frame: str | None = None
 
     def to_json(self) -> str:
-        d = self.__dict__ | {"taus": list(self.taus), "unknown_ids": list(self.unknown_ids)}
-        return json.dumps(d | {"ignored": list(self.ignored)})
+        d = dict(self.__dict__)
+        d.update(taus=list(self.taus), unknown_ids=list(self.unknown_ids), ignored=list(self.ignored),
+                 unmatched=[list(x) for x in self.unmatched])
+        return json.dumps(d)
 
     @classmethod
     def from_json(cls, text: str | bytes) -> ResultsMeta:
         d = json.loads(text)
-        return cls(**{**d, "taus": tuple(d["taus"]), "unknown_ids": tuple(d["unknown_ids"]),
-                      "ignored": tuple(d["ignored"])})
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        return cls(**{**known, "taus": tuple(d["taus"]), "unknown_ids": tuple(d["unknown_ids"]),
+                      "ignored": tuple(d["ignored"]),
+                      "unmatched": tuple(tuple(x) for x in d.get("unmatched", ()))})
 
 
 def metric_columns(taus: Sequence[float]) -> list[str]:
@@ -151,6 +180,30 @@ def _normalize_taus(taus: float | Sequence[float]) -> tuple[float, ...]:
     return t
 
 
+def _fingerprints(root: Path) -> tuple[str | None, str | None]:
+    from ..dataset.generations import dataset_fingerprint, split_fingerprint
+
+    out = []
+    for fn in (dataset_fingerprint, split_fingerprint):
+        try:
+            out.append(fn(root))
+        except (RigbenchError, OSError, KeyError):
+            out.append(None)
+    return out[0], out[1]
+
+
+def _likely_frame(joints: np.ndarray, i: int, gt: GroundTruth, inputs: InputsIndex | None) -> str | None:
+    """The first frame in which raw prediction ``joints`` would fit asset ``i``, or None."""
+    entry = inputs.by_id.get(gt.asset_ids[i]) if inputs is not None else None
+    for frame in FRAMES:
+        if frame != "normalized" and frame != "original" and entry is None:
+            continue
+        a, b = affine(frame, gt.center[i], gt.scale[i], entry)
+        if fit_problem(joints * a + b) is None:
+            return frame
+    return None
+
+
 def score_predictions(
     gt: GroundTruth,
     preds: PredictionSet,
@@ -158,65 +211,103 @@ def score_predictions(
     taus: float | Sequence[float] = (DEFAULT_TAU,),
     protocol: str = "rignet",
     frame: str = "normalized",
+    peer_preprocess: str = "none",
+    inputs: InputsIndex | None = None,
     method: str = "method",
     predictions: str = "",
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
 ) -> pa.Table:
-    """Score every asset of ``gt``; returns a ``RESULTS_SCHEMA`` table, one row per GT asset.
+    """Score every asset of ``gt``; returns a results table, one row per GT asset.
 
-    ``frame="original"`` maps each prediction by the GT asset's normalization
-    ((x - center) / scale) before scoring. Predictions for ids that are not
-    in ``gt`` are not scored; they are listed in the metadata (``unknown_ids``).
-    ``progress`` wraps the asset loop (e.g. ``rich.progress.track``).
+    Each prediction is mapped from ``frame`` to the normalized one
+    (``frames.affine``; ``input`` and the peer frames need ``inputs``).
+    ``peer_preprocess="magicarticulate"`` runs their merge / connectivity
+    steps on both sides before scoring. Predictions for ids that are not in
+    ``gt`` are not scored; they are listed in the metadata (``unknown_ids``)
+    and counted unmatched. ``progress`` wraps the asset loop.
     """
     if protocol not in PROTOCOLS:
         raise RigbenchError(f"protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
     if frame not in FRAMES:
         raise RigbenchError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    if peer_preprocess not in PEER_PREPROCESS:
+        raise RigbenchError(f"peer preprocess must be one of {', '.join(PEER_PREPROCESS)}, got {peer_preprocess!r}")
     t = _normalize_taus(taus)
     cols = metric_columns(t)
-    data: dict[str, list] = {name: [] for name in results_schema(PER_TAU, t).names}
-    empty = Prediction("", "", np.zeros((0, 3)), np.zeros(0, np.int64))
+    schema = _schema(t)
+    data: dict[str, list] = {name: [] for name in schema.names}
+    entries = inputs.by_id if inputs is not None else {}
+    if frame in ("input", "rignet", "unirig", "magicarticulate", "puppeteer"):
+        lacking = [k for k in gt.asset_ids if k in preds.by_id and preds.by_id[k].ok and k not in entries]
+        if inputs is None or lacking:
+            affine(frame, gt.center[0], gt.scale[0], None)  # raises the one-line "needs the index" error
+    misfit, likely = 0, {}
     loop = range(len(gt)) if progress is None else progress(range(len(gt)))
     for i in loop:
         asset_id = gt.asset_ids[i]
         pred = preds.by_id.get(asset_id)
         if pred is None:
             pred = Prediction(asset_id, "", reason="missing_prediction", detail="no prediction for this asset")
-        use = pred if pred.ok else empty
-        pj = use.joints if frame == "normalized" or not pred.ok else (use.joints - gt.center[i]) / gt.scale[i]
-        scores = score_pair(pj, use.parents, gt.joints[i], gt.parents[i], taus=t, protocol=protocol)
+        if pred.ok:
+            a, b = affine(frame, gt.center[i], gt.scale[i], entries.get(asset_id))
+            pj, pp = pred.joints * a + b, pred.parents
+            if fit_problem(pj) is not None:
+                misfit += 1
+                guess = _likely_frame(pred.joints, i, gt, inputs)
+                likely[guess] = likely.get(guess, 0) + 1
+        else:
+            pj, pp = np.zeros((0, 3)), np.zeros(0, np.int64)
+        sj, sb = preprocess(pj, pp, peer_preprocess)
+        gj, gb = preprocess(gt.joints[i], gt.parents[i], peer_preprocess)
+        scores = score_bones(sj, sb, gj, gb, taus=t, protocol=protocol)
         values = [v for m in PER_TAU for v in np.asarray(scores[m]).tolist()] + [
             scores[m] for m in METRICS if not METRICS[m].per_tau
         ]
         for name, v in zip(cols, values):
             data[name].append(float(v))
         data["asset_id"].append(asset_id)
+        data["name"].append(Path(gt.source[i]).name)
         data["category"].append(gt.category[i])
         data["joint_bin"].append(joint_bin(len(gt.joints[i])))
         data["format"].append(gt.format[i])
         data["n_joints"].append(len(gt.joints[i]))
         data["n_pred_joints"].append(len(pj) if pred.ok else None)
+        data["n_trees"].append(pred.n_trees if pred.ok else None)
         data["ok"].append(pred.ok)
         data["failure"].append(pred.reason)
         data["detail"].append(pred.detail or None)
+        data["pred_file"].append(", ".join(pred.files) or pred.source or None)
         data["pred_joints"].append(pj.astype(np.float32).tolist() if pred.ok else None)
-        data["pred_parents"].append(pred.parents.astype(np.int32).tolist() if pred.ok else None)
+        data["pred_parents"].append(pp.astype(np.int32).tolist() if pred.ok else None)
     known = set(gt.asset_ids)
+    unknown = sorted(k for k in preds.by_id if k not in known)
+    unmatched = list(preds.unmatched) + [(f, f"asset id {k} is not in split '{gt.split}'")
+                                         for k in unknown for f in (preds.by_id[k].files or (k,))]
+    files = {"scored": 0, "failed": 0, "unmatched": len(unmatched), "ignored": len(preds.ignored)}
+    for k, p in preds.by_id.items():
+        if k in known:
+            files["scored" if p.ok else "failed"] += max(1, len(p.files))
+    dfp, sfp = _fingerprints(gt.root)
+    likely_frame = max((k for k in likely if k is not None), key=lambda k: likely[k], default=None)
     meta = ResultsMeta(
-        method=method,
-        protocol=protocol,
-        taus=t,
-        split=gt.split,
-        frame=frame,
-        gt=str(gt.root.resolve()),
-        predictions=predictions,
-        unknown_ids=tuple(sorted(k for k in preds.by_id if k not in known)),
-        ignored=tuple(preds.ignored),
+        method=method, protocol=protocol, taus=t, split=gt.split, frame=frame, gt=str(gt.root.resolve()),
+        predictions=predictions, unknown_ids=tuple(unknown), ignored=tuple(preds.ignored),
+        dataset_fingerprint=dfp, split_fingerprint=sfp, peer_preprocess=peer_preprocess,
+        inputs=str(inputs.folder) if inputs is not None else None, files=files,
+        unmatched=tuple((str(f), str(w)) for f, w in unmatched), misfit=misfit,
+        likely_frame=likely_frame if likely_frame != frame else None,
     )
-    schema = results_schema(PER_TAU, t)
     schema = schema.with_metadata({**(schema.metadata or {}), _META_KEY: meta.to_json().encode()})
     return pa.Table.from_pydict(data, schema=schema)
+
+
+def _schema(taus: tuple[float, ...]) -> pa.Schema:
+    """``results_schema`` plus the asset's source file name, the prediction's tree count and file."""
+    schema = results_schema(PER_TAU, taus)
+    schema = schema.insert(1, pa.field("name", pa.string()))
+    at = schema.get_field_index("ok")
+    schema = schema.insert(at, pa.field("n_trees", pa.int32()))
+    return schema.insert(schema.get_field_index("detail") + 1, pa.field("pred_file", pa.string()))
 
 
 def write_results(table: pa.Table, path: str | Path) -> Path:

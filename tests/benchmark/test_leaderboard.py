@@ -109,7 +109,7 @@ def test_leaderboard_refuses_mixed_protocols(tmp_path, small_gt, matplotlib_rend
     gt = read_ground_truth(small_gt)
     a = write_results(score_predictions(gt, PredictionSet(), protocol="rignet"), tmp_path / "a.parquet")
     b = write_results(score_predictions(gt, PredictionSet(), protocol="exact"), tmp_path / "b.parquet")
-    with pytest.raises(RigbenchError, match="like with like"):
+    with pytest.raises(RigbenchError, match="cannot rank these results together"):
         build_leaderboard([a, b], tmp_path / "x")
 
 

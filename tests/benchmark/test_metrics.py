@@ -326,6 +326,6 @@ def test_bad_inputs_raise_typed_errors():
     with pytest.raises(InvalidSkeletonError, match="no joints"):
         score_pair([[0, 0, 0]], [-1], np.zeros((0, 3)), [])
     with pytest.raises(ValueError, match="protocol"):
-        score_pair(gj, gp, gj, gp, protocol="unirig")
+        score_pair(gj, gp, gj, gp, protocol="nope")
     with pytest.raises(ValueError, match="tau"):
         score_pair(gj, gp, gj, gp, taus=(0.01, -1.0))

@@ -54,7 +54,6 @@ def test_valid_json_is_reordered_topologically():
         (_json([[0, 0, 0], [1, 0, 0]], [-1, -3]), "parent_out_of_range"),
         (_json([[0, 0, 0], [1, 0, 0]], [-1, 1]), "parent_out_of_range"),  # its own parent
         (_json([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [-1, 2, 1]), "cyclic_hierarchy"),
-        (_json([[0, 0, 0], [1, 0, 0]], [-1, -1]), "multiple_roots"),
         (_json([[0, 0, 0], [1, 0, 0]], [1, 0]), "cyclic_hierarchy"),  # no root at all
     ],
 )
@@ -67,6 +66,8 @@ def test_bad_json_entries_fail_with_reason(data, reason):
 
 
 def test_integral_float_parents_are_accepted():
+    forest = parse_json_prediction("x", "x.json", _json([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [-1, -1, 1]))
+    assert forest.ok and forest.n_trees == 2  # a forest is scored on its bones, flagged, not failed
     p = validate_skeleton("x", "x", [[0, 0, 0], [1, 0, 0]], np.array([-1.0, 0.0]))
     assert p.ok
     np.testing.assert_array_equal(p.parents, [-1, 0])
@@ -76,7 +77,9 @@ def test_file_names_give_asset_ids():
     assert asset_id_from_name("abc.json") == ("abc", ".json")
     assert asset_id_from_name("abc_rig.txt") == ("abc", "_rig.txt")
     assert asset_id_from_name("abc.GLB") == ("abc", ".glb")
-    assert asset_id_from_name("abc.obj") == ("abc", ".obj")
+    assert asset_id_from_name("abc.obj") is None  # a mesh, not a prediction
+    assert asset_id_from_name("Cow_pred.txt") == ("Cow", "_pred.txt")
+    assert asset_id_from_name("Cow.npz") == ("Cow", ".npz")
     assert asset_id_from_name("README.md") is None
     assert asset_id_from_name(".json") is None
 
@@ -102,7 +105,7 @@ def test_folder_with_every_kind_of_entry(tmp_path: Path):
     (d / "notes.md").write_text("ignored")
     (d / ".hidden.json").write_text("{}")
     got = read_predictions(d)
-    assert got.ignored == ["notes.md"]
+    assert got.ignored == ["notes.md", "pair.obj"]
     by = got.by_id
     assert set(by) == {"good", "rig", "pair", "dup", "badrig", "cyc", "nan", "forest", "empty", "junk"}
     assert by["good"].ok and len(by["good"].joints) == 2
@@ -111,10 +114,11 @@ def test_folder_with_every_kind_of_entry(tmp_path: Path):
     np.testing.assert_array_equal(by["rig"].parents, [-1, 0, 1])
     assert by["pair"].ok and by["pair"].source == "pair_rig.txt"
     assert by["dup"].reason == "duplicate_prediction" and "dup.json" in by["dup"].detail
+    assert by["dup"].files == ("dup.json", "dup_rig.txt")
     assert by["badrig"].reason == "unreadable"
     assert by["cyc"].reason == "cyclic_hierarchy"
     assert by["nan"].reason == "non_finite"
-    assert by["forest"].reason == "multiple_roots"
+    assert by["forest"].ok and by["forest"].n_trees == 2  # the join root dropped: two lone joints
     assert by["empty"].reason == "empty_file"
     assert by["junk"].reason == "unreadable"
 

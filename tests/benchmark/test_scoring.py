@@ -193,7 +193,7 @@ def test_compare_results_on_common_assets(small_gt):
     assert r["metrics"]["f1@0.01"]["diff"] == pytest.approx(1.0)
     assert r["metrics"]["f1@0.01"]["better"] == "b" and r["metrics"]["cd_j2j"]["better"] == "b"
     exact = score_predictions(gt, _preds(gt), protocol="exact")
-    with pytest.raises(RigbenchError, match="different protocols"):
+    with pytest.raises(RigbenchError, match="protocol .exact. but A .rignet."):
         compare_results((good, results_meta(good)), (exact, results_meta(exact)))
 
 
@@ -214,13 +214,18 @@ def test_broken_predictions_score_with_exit_0(tmp_path, small_gt, capsys):
     summary = json.loads((tmp_path / "res.summary.json").read_text())
     assert summary["counts"]["failures"] == {"cyclic_hierarchy": 1, "non_finite": 1, "unreadable": 1}
     assert summary["counts"]["valid"] == 1 and summary["counts"]["failed"] == 3
-    assert summary["unknown_ids"] == ["eeee", "not-an-asset"]
+    # names that match no asset are unmatched, listed with why (not guessed, not failures of any asset)
+    assert summary["files"] == {"scored": 1, "failed": 3, "unmatched": 2, "ignored": 0}
+    assert [f for f, _ in summary["unmatched"]] == ["eeee.json", "not-an-asset.json"]
+    assert "no asset id, short name or source stem 'eeee'" in summary["unmatched"][0][1]
     assert read_predictions(d).by_id["eeee"].reason == "empty_file"
     table, _ = read_results(out)
     assert table.column("failure").to_pylist() == [None, "non_finite", "cyclic_hierarchy", "unreadable"]
     assert summary["metrics"]["f1@0.01"]["mean"] == pytest.approx(0.25)
     text = capsys.readouterr().out
     assert "3 failed" in text and "not-an-asset" in text
+    assert "files: 1 scored, 3 failed, 2 unmatched, 0 ignored" in text
+    assert "failed bbbbbbbb.fbx: non_finite" in text  # assets named by their source file
 
 
 def test_score_defaults_to_the_current_dataset(tmp_path, small_gt, monkeypatch, capsys):
