@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import RigbenchError
 
-__all__ = ["COLUMNS", "INDEX", "META", "InputEntry", "InputsIndex", "read_inputs", "short_names"]
+__all__ = ["COLUMNS", "INDEX", "META", "InputEntry", "InputsIndex", "read_inputs", "short_names", "source_stem"]
 
 INDEX = "index.csv"
 META = "inputs.json"
@@ -79,6 +79,15 @@ class InputsIndex:
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
+def source_stem(source: str) -> str:
+    """``Cow`` for ``animals/Cow.glb`` (and ``Cow`` for ``Cow_rig.txt``: the RigNet pair's name)."""
+    name = Path(source.replace("\\", "/")).name
+    low = name.lower()
+    if low.endswith("_rig.txt"):
+        return name[: -len("_rig.txt")]
+    return name.split(".")[0] if "." in name else name
+
+
 def short_names(sources: list[str]) -> list[str]:
     """Unique human names from source paths: the file stem, made file-safe; repeats get ``-2``, ``-3``...
 
@@ -89,7 +98,7 @@ def short_names(sources: list[str]) -> list[str]:
     taken: set[str] = set()
     out = []
     for src in sources:
-        stem = _SAFE.sub("_", Path(src.replace("\\", "/")).name.split(".")[0]).strip("._-") or "asset"
+        stem = _SAFE.sub("_", source_stem(src)).strip("._-") or "asset"
         name, k = stem, 1
         while name.lower() in taken:  # case-insensitive file systems
             k += 1

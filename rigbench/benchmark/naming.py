@@ -16,23 +16,13 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
-from pathlib import Path
 
-from .inputs import InputsIndex
+from .inputs import InputsIndex, source_stem
 from .predictions import Resolver
 
-__all__ = ["make_resolver", "source_stem"]
+__all__ = ["make_resolver"]
 
 _HEX = re.compile(r"^[0-9a-f]{64}$")
-
-
-def source_stem(source: str) -> str:
-    """``Cow`` for ``animals/Cow.glb`` (and ``Cow`` for ``Cow_rig.txt``: the RigNet pair's name)."""
-    name = Path(source.replace("\\", "/")).name
-    low = name.lower()
-    if low.endswith("_rig.txt"):
-        return name[: -len("_rig.txt")]
-    return name.split(".")[0] if "." in name else name
 
 
 def make_resolver(split: str, split_ids: Iterable[str], sources: Iterable[tuple[str, str]],

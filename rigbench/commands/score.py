@@ -73,18 +73,28 @@ def _inputs_for(preds: Path, inputs: Path | None):
 
 
 def _sources(root: Path, gt) -> list[tuple[str, str]]:
-    """(source, asset id) of every accepted asset: the manifest's, then the split's own rows."""
-    from ..dataset.reader import open_dataset
+    """(source, asset id) of every accepted asset: the manifest's, else every split's rows."""
+    import pyarrow.parquet as pq
+
+    from ..dataset.reader import open_dataset, split_files
 
     pairs: list[tuple[str, str]] = []
     try:
         m = open_dataset(root).manifest()
-        if m.num_rows:
-            status = m.column("status").to_pylist()
-            pairs = [(p, a) for p, a, s in zip(m.column("path").to_pylist(), m.column("asset_id").to_pylist(),
-                                               status) if s == "accepted" and a]
-    except Exception:
+        status = m.column("status").to_pylist() if m.num_rows else []
+        pairs = [(p, a) for p, a, s in zip(m.column("path").to_pylist(), m.column("asset_id").to_pylist(),
+                                           status) if s == "accepted" and a]
+    except Exception:  # noqa: BLE001 - a dataset without a readable manifest still has its split rows
         pairs = []
+    if not pairs:
+        for split in ("train", "val", "test"):
+            try:
+                files = split_files(root, split)
+            except Exception:  # noqa: BLE001 - a split may be absent (no val)
+                continue
+            for f in files:
+                t = pq.read_table(f, columns=["source", "asset_id"])
+                pairs += list(zip(t.column("source").to_pylist(), t.column("asset_id").to_pylist()))
     have = {a for _, a in pairs}
     return pairs + [(s, a) for s, a in zip(gt.source, gt.asset_ids) if a not in have]
 

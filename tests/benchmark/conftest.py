@@ -7,6 +7,7 @@ skeletons, so scoring can be tested without the curation pipeline.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -59,15 +60,22 @@ def asset(asset_id: str, joints, parents, *, category="humanoid", fmt="fbx", spl
 
 
 def write_dataset(root: Path, rows: list[dict]) -> Path:
-    """Write ``rows`` as a curated dataset with split shards; returns ``root``."""
+    """Write ``rows`` as a curated dataset with split shards; returns ``root``.
+
+    The index's ``fingerprint`` (and the split's assignment checksum) is the
+    sha256 of the rows, so two datasets with different rows differ.
+    """
     (root / "splits").mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256()
     for split in sorted({r["split"] for r in rows}):
         table = pa.Table.from_pylist([r for r in rows if r["split"] == split], schema=SPLIT_SCHEMA)
         pq.write_table(table, root / "splits" / f"{split}-00000.parquet", compression="zstd")
-    index = {"schema_version": 1, "kind": "curated", "created_by": "tests",
+        digest.update(json.dumps([[r["asset_id"], r["split"], r["joints"]] for r in rows]).encode())
+    index = {"schema_version": 1, "kind": "curated", "created_by": "tests", "fingerprint": digest.hexdigest(),
              "counts": {"inputs": len(rows), "accepted": len(rows), "rejected": 0}, "files": [], "manifest": {}}
     (root / "index.json").write_text(json.dumps(index))
-    (root / "splits" / "index.json").write_text(json.dumps({**index, "kind": "split"}))
+    split_index = {**index, "kind": "split", "fingerprint": None, "assignment": {"sha256": digest.hexdigest()}}
+    (root / "splits" / "index.json").write_text(json.dumps(split_index))
     return root
 
 
