@@ -74,9 +74,13 @@ def _inputs_for(preds: Path, inputs: Path | None):
 
 def _sources(root: Path, gt) -> list[tuple[str, str]]:
     """(source, asset id) of every accepted asset: the manifest's, else every split's rows."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from ..dataset.reader import open_dataset, split_files
+    from ..errors import RigbenchError
+
+    unreadable = (RigbenchError, OSError, KeyError, pa.ArrowException)
 
     pairs: list[tuple[str, str]] = []
     try:
@@ -84,13 +88,13 @@ def _sources(root: Path, gt) -> list[tuple[str, str]]:
         status = m.column("status").to_pylist() if m.num_rows else []
         pairs = [(p, a) for p, a, s in zip(m.column("path").to_pylist(), m.column("asset_id").to_pylist(),
                                            status) if s == "accepted" and a]
-    except Exception:  # noqa: BLE001 - a dataset without a readable manifest still has its split rows
+    except unreadable:  # a dataset without a readable manifest still has its split rows
         pairs = []
     if not pairs:
         for split in ("train", "val", "test"):
             try:
                 files = split_files(root, split)
-            except Exception:  # noqa: BLE001 - a split may be absent (no val)
+            except unreadable:  # a split may be absent (no val)
                 continue
             for f in files:
                 t = pq.read_table(f, columns=["source", "asset_id"])

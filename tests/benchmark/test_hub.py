@@ -199,7 +199,8 @@ def test_unirig_skeleton_only_fbx_scores_perfectly(hub):
     assert main(["score", str(hub["unirig_out/"]), "--gt", str(hub["out/"]), "--inputs", str(hub["inputs_glb/"]),
                  "--frame", "unirig", "--out", str(hub["unirig.parquet"])]) == 0
     _assert_perfect(hub["unirig.parquet"])
-    cmd = "rigbench score unirig_out/ --gt out/ --inputs inputs_glb/ --frame unirig --protocol unirig --out unirig.parquet"
+    cmd = ("rigbench score unirig_out/ --gt out/ --inputs inputs_glb/ --frame unirig --protocol unirig "
+           "--out unirig.parquet")
     assert run_doc(cmd, hub) == 0
     # UniRig's protocol does not sample a bone's parent end, so even the ground truth against itself has a
     # J2B > 0 (the root is 1/100 of its bone from the nearest sample): the prediction must score exactly that.

@@ -193,7 +193,7 @@ def test_compare_results_on_common_assets(small_gt):
     assert r["metrics"]["f1@0.01"]["diff"] == pytest.approx(1.0)
     assert r["metrics"]["f1@0.01"]["better"] == "b" and r["metrics"]["cd_j2j"]["better"] == "b"
     exact = score_predictions(gt, _preds(gt), protocol="exact")
-    with pytest.raises(RigbenchError, match="protocol .exact. but A .rignet."):
+    with pytest.raises(RigbenchError, match=r"protocol .exact. but A .rignet."):
         compare_results((good, results_meta(good)), (exact, results_meta(exact)))
 
 
