@@ -1,12 +1,15 @@
 """Scoring benchmark: the full metric suite on a test set of the paper's size.
 
-Usage: python bench/bench_score.py [--assets 1491] [--protocol rignet|exact|both] [--seed 0] [--end-to-end]
+Usage: python bench/bench_score.py [--assets 1491] [--protocol rignet|exact|unirig|magicarticulate|all] [--seed 0]
+       [--end-to-end]
 
 Builds ``--assets`` synthetic ground-truth skeletons (random trees of 50-150
 joints, bones 0.01-0.12 long, inside the normalized box) and for each a
 matching prediction (the ground truth with Gaussian noise of 0.01, about 10%
 of its leaves dropped and a few extra joints added), then times
-``score_pair`` over all pairs at taus 0.01 / 0.02 / 0.05. Generation is not
+``score_pair`` over all pairs at taus 0.01 / 0.02 / 0.05 for each protocol
+(``magicarticulate``: protocol rignet after ``--peer-preprocess
+magicarticulate`` on both sides, the preprocessing timed). Generation is not
 timed. BLAS is pinned to one thread, so the figure is for one core; the CPU
 time printed beside the wall time shows how much a busy machine inflated it.
 
@@ -29,6 +32,18 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rigbench.benchmark import METRICS, score_pair  # noqa: E402
+from rigbench.benchmark.metrics import score_bones  # noqa: E402
+from rigbench.benchmark.peer_preprocess import preprocess  # noqa: E402
+
+PROTOCOLS = ("rignet", "exact", "unirig", "magicarticulate")
+
+
+def score_one(pair, taus, protocol: str) -> dict:
+    """score_pair, or for ``magicarticulate`` the rignet protocol after their preprocessing of both sides."""
+    if protocol != "magicarticulate":
+        return score_pair(*pair, taus=taus, protocol=protocol)
+    pj, pp, gj, gp = pair
+    return score_bones(*preprocess(pj, pp), *preprocess(gj, gp), taus=taus)
 
 
 def ground_truth(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +133,7 @@ def end_to_end(pairs, taus) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--assets", type=int, default=1491)
-    ap.add_argument("--protocol", choices=["rignet", "exact", "both"], default="both")
+    ap.add_argument("--protocol", choices=[*PROTOCOLS, "all"], default="all")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--end-to-end", action="store_true", help="also time rigbench score's file-to-summary path")
     args = ap.parse_args()
@@ -131,16 +146,16 @@ def main() -> None:
     print(f"{len(pairs)} assets, GT joints {n_joints.min()}-{n_joints.max()} (mean {n_joints.mean():.0f})")
     taus = (0.01, 0.02, 0.05)
     score_pair(*pairs[0], taus=taus)  # warm-up: imports, first-call costs
-    for protocol in ("rignet", "exact") if args.protocol == "both" else (args.protocol,):
+    for protocol in PROTOCOLS if args.protocol == "all" else (args.protocol,):
         t0, c0 = time.perf_counter(), time.process_time()
-        results = [score_pair(*p, taus=taus, protocol=protocol) for p in pairs]
+        results = [score_one(p, taus, protocol) for p in pairs]
         dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         means = {name: np.mean([r[name] for r in results], axis=0) for name in METRICS}
         shown = "  ".join(
             f"{k}={v[0]:.3f}" if np.ndim(v) else f"{k}={100 * v:.3f}e-2" for k, v in means.items()
         )
-        print(f"{protocol:>6}: {dt:.2f} s total ({cpu:.2f} s CPU), {len(pairs) / dt:.0f} assets/s")
-        print(f"        means at tau 0.01: {shown}")
+        print(f"{protocol:>15}: {dt:.2f} s total ({cpu:.2f} s CPU), {len(pairs) / dt:.0f} assets/s")
+        print(f"                 means at tau 0.01: {shown}")
     if args.end_to_end:
         end_to_end(pairs, taus)
 
