@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["category_bars", "metric_vs_joints"]
+__all__ = ["category_bars", "joint_ticks", "metric_vs_joints"]
 
 
 def _plt():
@@ -26,10 +26,23 @@ def _plt():
     return plt
 
 
-def _null_formatter():
-    from matplotlib.ticker import NullFormatter
+def joint_ticks(lo: float, hi: float) -> list[int]:
+    """Readable joint-count ticks for a log axis over [lo, hi]: 1-2-5 steps, at least the two ends."""
+    nice = [m * 10**e for e in range(0, 5) for m in (1, 2, 5)]
+    ticks = [t for t in nice if lo <= t <= hi]
+    if len(ticks) < 3:  # short range (e.g. 50-150): add its ends, rounded
+        ticks = sorted({round(lo), *ticks, round(hi)})
+    return ticks
 
-    return NullFormatter()
+
+def _int_ticks(ax, lo: float, hi: float) -> None:
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, StrMethodFormatter
+
+    # Log axes label only decades by default: a 50-150 range would show one "10^2". Plain integers instead.
+    ax.xaxis.set_major_locator(FixedLocator(joint_ticks(lo, hi)))
+    ax.xaxis.set_major_formatter(StrMethodFormatter("{x:.0f}"))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _png(fig) -> bytes:
@@ -75,7 +88,7 @@ def metric_vs_joints(
                     ys.append(v[sel].mean())
             ax.plot(xs, ys, "-o", color=color, label=method, markersize=4)
         ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(_null_formatter())  # log minor labels collide on short ranges
+        _int_ticks(ax, lo, hi)
         ax.set_xlabel("ground-truth joints")
         ax.set_ylabel(_label(metric))
         ax.grid(alpha=0.3)

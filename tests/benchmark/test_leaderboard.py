@@ -163,3 +163,11 @@ def test_html_opens_in_headless_chromium(tmp_path, small_gt, matplotlib_renders)
     assert img.shape == (1600, 1200)
     # Not a blank page: table rules, text and plots darken a good share of the pixels.
     assert (img < 200).mean() > 0.01
+
+
+def test_joint_count_plot_ticks_are_readable_integers():
+    from rigbench.benchmark.plots import joint_ticks
+
+    assert joint_ticks(50, 150) == [50, 100, 150]  # not one "10^2" decade label
+    assert joint_ticks(5, 300) == [5, 10, 20, 50, 100, 200]
+    assert joint_ticks(6, 12) == [6, 10, 12]

@@ -132,3 +132,4 @@ def test_peer_preprocess_removes_a_duplicated_joint_from_the_score():
     tj, tb = preprocess(gj, gp)
     merged = score_bones(sj, sb, tj, tb)
     assert merged["cd_j2j"] == 0.0 and merged["cd_b2b"] == 0.0 and merged["f1"] == 1.0
+
