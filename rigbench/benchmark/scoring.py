@@ -238,9 +238,12 @@ def score_predictions(
     data: dict[str, list] = {name: [] for name in schema.names}
     entries = inputs.by_id if inputs is not None else {}
     if frame in ("input", "rignet", "unirig", "magicarticulate", "puppeteer"):
-        lacking = [k for k in gt.asset_ids if k in preds.by_id and preds.by_id[k].ok and k not in entries]
-        if inputs is None or lacking:
+        if inputs is None:
             affine(frame, gt.center[0], gt.scale[0], None)  # raises the one-line "needs the index" error
+        lacking = [k for k in gt.asset_ids if k in preds.by_id and preds.by_id[k].ok and k not in entries]
+        if lacking:
+            raise RigbenchError(f"{inputs.folder}: the export-inputs index has no entry for {len(lacking)} predicted "
+                                f"asset(s) of split '{gt.split}' (e.g. {lacking[0][:12]}); export that split")
     misfit, likely = 0, {}
     loop = range(len(gt)) if progress is None else progress(range(len(gt)))
     for i in loop:

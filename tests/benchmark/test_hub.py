@@ -175,9 +175,26 @@ def test_rignet_outputs_in_its_frame_score_perfectly(hub):
     assert run_doc(cmd, hub) == 0
     summary = _assert_perfect(hub["rignet.parquet"])
     assert summary["frame"] == "rignet" and summary["dataset_fingerprint"] and summary["split_fingerprint"]
-    # the same outputs in the wrong frame: flagged, with the frame they fit
-    assert main(["score", str(hub["rignet_out/"]), "--gt", str(hub["out/"]), "--inputs", str(hub["inputs/"]),
-                 "--frame", "original", "--out", str(hub["rignet.parquet"])]) == 0
+    # a peer frame without the export-inputs index is one line, not a guess
+    assert main(["score", str(hub["rignet_out/"]), "--gt", str(hub["out/"]), "--frame", "rignet",
+                 "--out", str(hub["rignet.parquet"])]) == 1
+
+
+def test_skeleton_only_files_load_as_predictions(corpus, tmp_path):
+    """UniRig's outputs are skeleton-only FBX / GLB: no mesh, no skin. So are some corpus files."""
+    from rigbench.benchmark.readers import read_file
+    from rigbench.formats.writing import save
+    from rigbench.skeleton import RiggedAsset, Skeleton
+
+    for rel, n in (("ufbx/maya_human_ik_7400_binary.fbx", 62), ("openusd/testUsdImagingGLSkeleton__skeleton.usda", 66)):
+        p = read_file("x", "asset", corpus / rel)
+        assert p.ok and len(p.joints) == n, rel
+    sk = Skeleton.from_parents(np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0], [1, 1, 0.0]]), [-1, 0, 1, 1], list("abcd"))
+    for ext in ("glb", "fbx"):
+        save(RiggedAsset("x", "x", "gltf", np.zeros((0, 3)), np.zeros((0, 3), np.int32), sk), tmp_path / f"s.{ext}")
+        p = read_file("x", "asset", tmp_path / f"s.{ext}")
+        assert p.ok
+        np.testing.assert_allclose(p.joints, sk.joints, atol=1e-6)
 
 
 def test_magicarticulate_and_puppeteer_outputs_score_perfectly(hub):
