@@ -137,7 +137,7 @@ def score(
     gt: Annotated[Path | None, typer.Option(help="Curated dataset (default: the current directory)")] = None,
     split: Annotated[str, typer.Option(help="Ground-truth split to score against")] = "test",
     tau: Annotated[list[str] | None, typer.Option(help="Distance threshold(s), repeatable or comma list "
-                                                  "[default: 0.01]")] = None,
+                                                  "(default: 0.01)")] = None,
     protocol: Annotated[str, typer.Option(help="Bone distances: rignet (sampled, RigNet/MagicArticulate/"
                                           "Puppeteer), unirig (UniRig's evaluation) or exact")] = "rignet",
     frame: Annotated[str, typer.Option(help="Frame of the predictions: normalized, original (metres), input "
