@@ -49,17 +49,20 @@ def merge_duplicate_joints(
     n = len(joints)
     rep = list(range(n))
     used = [False] * n
+    # All close pairs at once (few in practice), then the greedy pass over plain lists.
+    ii, jj = np.nonzero(np.triu(cdist(joints, joints) < tol, 1))
+    near: dict[int, list[int]] = {}
+    for i, j in zip(ii.tolist(), jj.tolist()):
+        near.setdefault(i, []).append(j)
     for i in range(n):
         if used[i]:
             continue
         used[i] = True
         group = [i]
-        if i + 1 < n:
-            near = np.flatnonzero(np.linalg.norm(joints[i + 1 :] - joints[i], axis=1) < tol) + i + 1
-            for j in near.tolist():
-                if not used[j]:
-                    used[j] = True
-                    group.append(j)
+        for j in near.get(i, ()):
+            if not used[j]:
+                used[j] = True
+                group.append(j)
         head = root if root is not None and root in group else group[0]
         for j in group:
             rep[j] = head
