@@ -181,9 +181,8 @@ def _identity(key: str) -> tuple[str | None, str]:
 
 
 def _read_folder(folder: Path, resolve: Resolver) -> PredictionSet:
-    from .readers import classify, read_file
-
     from ..dataset.outputs import is_bookkeeping
+    from .readers import classify, read_file
 
     out = PredictionSet()
     groups: dict[str, list[tuple[str, Path]]] = {}
