@@ -182,14 +182,16 @@ def _identity(key: str) -> tuple[str | None, str]:
 
 def _read_folder(folder: Path, resolve: Resolver) -> PredictionSet:
     from ..dataset.outputs import is_bookkeeping
+    from .inputs import META
     from .readers import classify, read_file
 
     out = PredictionSet()
     groups: dict[str, list[tuple[str, Path]]] = {}
     for path in sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")):
         named = classify(path.name)
-        # failures.jsonl (predict) and X.summary.json beside X.parquet (score) are bookkeeping, not predictions.
-        if named is None or is_bookkeeping(path):
+        # failures.jsonl (predict), X.summary.json beside X.parquet (score) and export-inputs' inputs.json
+        # are bookkeeping, not predictions.
+        if named is None or is_bookkeeping(path) or path.name == META:
             out.ignored.append(path.name)
             continue
         key, kind, _ = named

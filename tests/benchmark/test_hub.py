@@ -210,6 +210,26 @@ def test_magicarticulate_and_puppeteer_outputs_score_perfectly(hub):
     _assert_perfect(hub["puppeteer.parquet"])
 
 
+def test_demo_outputs_beside_the_inputs_in_the_input_frame(hub):
+    """MagicArticulate's demo denormalises to the input mesh and writes next to it: index.csv is found there."""
+    run_doc("rigbench export-inputs out/ --split test --out inputs/ --format obj", hub)
+    gt = read_ground_truth(hub["out/"])
+    index = read_inputs(hub["inputs/"])
+    for i, asset_id in enumerate(gt.asset_ids):
+        e = index.by_id[asset_id]
+        x = gt.joints[i] * e.scale + np.asarray(e.center)
+        names = [f"joint{k}" for k in range(len(x))]
+        (hub["inputs/"] / f"{e.name}_pred.txt").write_text(_rig_text(x, gt.parents[i], names, False))
+    out = hub["magicarticulate.parquet"]
+    assert main(["score", str(hub["inputs/"]), "--gt", str(hub["out/"]), "--frame", "input", "--out", str(out)]) == 0
+    t = pq.read_table(out).to_pydict()
+    assert min(t["f1@0.01"]) == 1.0 and max(t["cd_b2b"]) < 1e-6
+    s = json.loads(out.with_name(out.stem + ".summary.json").read_text())
+    # the four meshes, index.csv and inputs.json are not predictions
+    assert s["files"] == {"scored": 4, "failed": 0, "unmatched": 0, "ignored": 6}
+    assert s["inputs"] == str(hub["inputs/"])
+
+
 def test_unirig_skeleton_only_fbx_scores_perfectly(hub):
     run_doc("rigbench export-inputs out/ --split test --out inputs_glb/ --format glb", hub)
     _simulate("unirig", hub["out/"], hub["inputs_glb/"], hub["unirig_out/"])
