@@ -4,7 +4,8 @@ Each simulated peer reads the exported input files as the peer would, applies
 that peer's normalisation as PEERS documents it, and writes the ground-truth
 skeleton in that peer's frame, format and naming; ``rigbench score`` must then
 give F1 = 1 and chamfers < 1e-6 on every test asset with nothing unmatched or
-ignored. Every command run here is quoted from docs/benchmark.md.
+ignored. The recipe's commands are run as quoted in docs/benchmark.md (``run_doc``
+fails when the page no longer has them); variants are run directly.
 """
 
 from __future__ import annotations
