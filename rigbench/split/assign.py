@@ -6,10 +6,14 @@ Pure logic over arrays; reading the dataset and writing split files is
 * **Strata** are the product of the ``by`` keys (default category x
   joint-count bin, bins ``[5,50), [50,150), [150,inf)``); without
   ``stratify`` there is one stratum, ``all``.
-* **Quotas**: the global test (and val) count is fixed first (a fraction is
-  rounded half up, and never below 1); it is apportioned over strata by
-  largest remainder (integer arithmetic, ties by stratum name), so the
-  per-stratum quotas add up exactly.
+* **Quotas** (controlled rounding): the global test (and val) count is fixed
+  first (a fraction is rounded half up, and never below 1); it is then
+  apportioned over categories and, inside each category, over its strata
+  (``apportion_nested``: integer arithmetic, largest remainder, ties by
+  name). Every stratum's quota is its exact proportional share rounded down
+  or up, every category's quota (the sum of its strata) is too, and the
+  quotas add up to the global count exactly. Rounding strata independently
+  would let a category drift by up to one asset per joint bin.
 * **Groups**: a near-duplicate group is placed whole. A group whose members
   fall in several strata lives in its *home* stratum: the one most of its
   members are in (ties: the smallest name).
@@ -63,6 +67,7 @@ __all__ = [
     "SplitConfig",
     "SplitResult",
     "apportion",
+    "apportion_nested",
     "assign_splits",
     "bin_labels",
     "group_hash",
@@ -152,6 +157,45 @@ def apportion(total: int, sizes: Mapping[str, int]) -> dict[str, int]:
     for k in sorted(sizes, key=lambda k: (-rem[k], k))[: total - sum(base.values())]:
         base[k] += 1
     return base
+
+
+def apportion_nested(total: int, sizes: Mapping[str, int], parent: Mapping[str, str]) -> dict[str, int]:
+    """Apportion ``total`` over ``sizes`` so that every key *and* every parent sum is a rounding of its share.
+
+    ``parent``: key -> parent key (e.g. stratum -> category). With ideal
+    shares ``x_k = total * n_k / N``, the result gives each key ``floor(x_k)``
+    or ``ceil(x_k)``, each parent ``floor`` or ``ceil`` of the sum of its
+    keys' shares, and sums to ``total`` (a two-level controlled rounding,
+    always possible for nested groups). Parents first: the units left after
+    the floors go to the parents by largest remainder of their fractional
+    mass, then inside each parent to its keys' largest remainders; ties by
+    name. Exact integer arithmetic.
+    """
+    n_all = sum(sizes.values())
+    if n_all == 0:
+        return dict.fromkeys(sizes, 0)
+    base = {k: total * n // n_all for k, n in sizes.items()}
+    rem = {k: total * n % n_all for k, n in sizes.items()}  # fractional part, in units of 1 / n_all
+    children: dict[str, list[str]] = {}
+    for k in sorted(sizes):
+        children.setdefault(parent[k], []).append(k)
+    # A parent's fractional mass sum(rem) / n_all: its extra units are floor or ceil of that.
+    mass = {p: sum(rem[k] for k in ks) for p, ks in children.items()}
+    extra = {p: m // n_all for p, m in mass.items()}
+    left = total - sum(base.values()) - sum(extra.values())
+    for p in sorted(children, key=lambda p: (-(mass[p] % n_all), p))[:left]:
+        extra[p] += 1
+    for p, ks in children.items():
+        for k in sorted(ks, key=lambda k: (-rem[k], k))[: extra[p]]:
+            base[k] += 1
+    return base
+
+
+def _category_of(stratum: str, by: tuple[str, ...]) -> str:
+    """The category part of a stratum name (the global pool and unstratified keys: themselves)."""
+    if "category" not in by or stratum in (POOL, "all"):
+        return stratum if "category" in by else "all"
+    return stratum.split("/")[by.index("category")]
 
 
 @dataclass(frozen=True)
@@ -388,7 +432,8 @@ def assign_splits(
     strata_sizes: dict[str, int] = {}
     for g, st in enumerate(stratum_of):
         strata_sizes[st] = strata_sizes.get(st, 0) + int(sizes[g])
-    quotas_by_split = {s: apportion(targets[s], strata_sizes) for s in ("test", "val")}
+    parent = {st: _category_of(st, config.by if config.stratify else ()) for st in strata_sizes}
+    quotas_by_split = {s: apportion_nested(targets[s], strata_sizes, parent) for s in ("test", "val")}
     quotas = {st: {"test": quotas_by_split["test"][st], "val": quotas_by_split["val"][st],
                    "train": strata_sizes[st] - quotas_by_split["test"][st] - quotas_by_split["val"][st]}
               for st in strata_sizes}
