@@ -12,6 +12,16 @@ order, joint order or names, or small noise:
   and the bbox extents;
 - total bone length (log-quantised, 5% steps).
 
+It is also invariant to a quarter turn about the up axis (Y) and to a
+mirror across a vertical plane: the same character exported from two tools
+often faces +Z in one file and +X in the other (CesiumMan as GLB and as
+USDZ). The horizontal (x, z) parts of the position features are quantised
+under each of the 8 symmetries of the square (swap x/z, flip either sign;
+the spreads and extents only swap) and the lexicographically smallest
+variant is kept, so every member of the orbit gets the same descriptor.
+Arbitrary angles are not covered: the normalization's bounding box itself
+changes with them.
+
 Positions are quantised to ``_STEP`` (2.5% of the size). Assets that
 differ by less than that usually share a fingerprint; two values that
 straddle a quantisation edge can still split a near-duplicate pair, so
@@ -32,7 +42,7 @@ from .mesh import TriangleTerms, row_norms, triangle_terms
 
 __all__ = ["content_hash", "descriptor", "fingerprint", "group_id", "group_ids"]
 
-_VERSION = "fp1"
+_VERSION = "fp2"  # fp2: canonical under quarter turns about Y and mirrors
 _STEP = 0.025  # position quantum in the normalized frame (fraction of the longest side)
 _LOG_STEP = np.log(1.05)  # bone length quantum: 5% relative
 
@@ -85,9 +95,33 @@ def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None, *,
     extent = np.ptp(v, axis=0) if len(v) else np.ptp(j, axis=0)
     bone = float(np.linalg.norm(j[1:] - j[parents[1:]], axis=1).sum()) if n > 1 else 0.0
     length_q = int(np.floor(np.log(bone) / _LOG_STEP + 0.5)) if bone > 0 else -(10**6)
-    pos = np.concatenate([mean_j, std_j, mean_s, std_s, extent])
-    q = np.floor(pos / _STEP + 0.5).astype(np.int64)
+    q = _canonical_quantized(np.stack([mean_j, std_j, mean_s, std_s, extent]))
     return np.concatenate([np.asarray(topo, np.int64), q, [length_q]])
+
+
+_SIGNED_ROWS = np.array([True, False, True, False, False])  # the centroids flip sign under a mirror
+
+
+def _canonical_quantized(pos: np.ndarray) -> np.ndarray:
+    """(5, 3) position features -> (15,) int64: the smallest quantised variant over the square's symmetries.
+
+    Rows: joint mean, joint std, surface mean, surface std, extent. Each
+    variant swaps x and z or not and flips their signs (means only), then
+    quantises; lexicographic order picks one, so a quarter turn about Y or a
+    mirror of the same asset lands on the same vector.
+    """
+    best: tuple[int, ...] | None = None
+    for swap in (False, True):
+        p = pos[:, [2, 1, 0]] if swap else pos
+        for sx in (1.0, -1.0):
+            for sz in (1.0, -1.0):
+                v = p.copy()
+                v[_SIGNED_ROWS, 0] *= sx
+                v[_SIGNED_ROWS, 2] *= sz
+                q = tuple(np.floor(v.reshape(-1) / _STEP + 0.5).astype(np.int64).tolist())
+                if best is None or q < best:
+                    best = q
+    return np.asarray(best, np.int64)
 
 
 def _depth(parents: np.ndarray) -> int:
@@ -110,7 +144,7 @@ def _depth(parents: np.ndarray) -> int:
 
 def fingerprint(asset: RiggedAsset, normalized: RiggedAsset | None = None, *,
                 frame: tuple[np.ndarray, np.ndarray] | None = None, terms: TriangleTerms | None = None) -> str:
-    """``fp1-J<joints>-<16 hex>``: the near-duplicate key of ``asset`` (the options: see ``descriptor``)."""
+    """``fp2-J<joints>-<16 hex>``: the near-duplicate key of ``asset`` (the options: see ``descriptor``)."""
     d = descriptor(asset, normalized, frame=frame, terms=terms)
     digest = hashlib.sha256(d.astype("<i8").tobytes()).hexdigest()[:16]
     return f"{_VERSION}-J{int(d[0])}-{digest}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from rigbench.curation.dedup import content_hash, descriptor, fingerprint, group_ids
 from rigbench.formats.reading import asset_id_of
@@ -44,7 +45,7 @@ def _transform(a: RiggedAsset, scale: float, shift, noise: float, seed: int) -> 
 def test_same_asset_reexported_gets_the_same_fingerprint():
     a = figure()
     fp = fingerprint(a)
-    assert fp.startswith("fp1-J6-")
+    assert fp.startswith("fp2-J6-")
     assert fingerprint(_reorder(a, 0)) == fp
     assert fingerprint(_transform(a, 100.0, (3, -2, 7), 0.0, 0)) == fp  # cm, moved
     assert fingerprint(_transform(a, 1.0, (0, 0, 0), 1e-4, 1)) == fp  # float noise
@@ -112,3 +113,37 @@ def test_fingerprint_from_the_frame_and_shared_terms_is_the_same():
     f = asset.faces.astype(np.int64)
     for got, want in zip(_surface_moments(norm.vertices, f, terms), _surface_moments(norm.vertices, f)):
         assert got.tobytes() == want.tobytes()
+
+
+def _turn(a: RiggedAsset, quarter: int = 1, mirror: bool = False) -> RiggedAsset:
+    """``a`` turned by ``quarter`` quarter turns about the up axis (Y), then mirrored across x = 0."""
+    rot = np.linalg.matrix_power(np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]), quarter % 4)
+    if mirror:
+        rot = np.diag([-1.0, 1, 1]) @ rot
+    v, j = a.vertices @ rot.T, a.skeleton.joints @ rot.T
+    faces = a.faces[:, ::-1] if mirror else a.faces  # keep the winding outward
+    return dataclasses.replace(a, vertices=v, faces=faces, skeleton=dataclasses.replace(a.skeleton, joints=j),
+                               normalization=None)
+
+
+def test_fingerprint_ignores_quarter_turns_about_up_and_mirrors():
+    a = _transform(figure(), 1.0, (0.3, 0.0, -0.2), 0.0, 0)
+    fp = fingerprint(a)
+    assert {fingerprint(_turn(a, q, m)) for q in range(4) for m in (False, True)} == {fp}
+    # A turn about another axis is a different pose: not merged.
+    tipped = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    other = dataclasses.replace(a, vertices=a.vertices @ tipped.T, normalization=None,
+                                skeleton=dataclasses.replace(a.skeleton, joints=a.skeleton.joints @ tipped.T))
+    assert fingerprint(other) != fp
+
+
+@pytest.mark.parametrize("name", ["CesiumMan", "RiggedFigure"])
+def test_glb_and_usdz_of_the_same_character_share_a_group(corpus, name):
+    from rigbench.curation.filters import filter_asset
+    from rigbench.curation.work import WorkConfig
+    from rigbench.formats.reading import load
+
+    fps = [fingerprint(filter_asset(load(corpus / p)[0], WorkConfig().filter_config()).asset)
+           for p in (f"khronos/{name}.glb", f"usd-wg/{name}.usdz")]
+    assert fps[0] == fps[1]
+    assert group_ids(fps)[0] == group_ids(fps)[1]
