@@ -130,6 +130,9 @@ def _group_ids(accepted: list[FileResult]) -> dict[str, str]:
 def _manifest_record(r: FileResult, **extra: Any) -> dict[str, Any]:
     return {"path": r.path, "asset_id": r.asset_id or r.content_id, "format": r.format, "status": r.status,
             "reason": r.reason, "detail": r.detail, "category": r.category, "n_joints": r.n_joints,
+            # Not manifest columns: the curation report's review list reads them.
+            "category_confidence": r.category_confidence, "category_source": r.category_source,
+            "category_signals": r.category_signals,
             "n_vertices": r.n_vertices, "group_id": None, "duplicate_of": None, "load_s": r.load_s,
             "total_s": r.total_s, **extra}
 

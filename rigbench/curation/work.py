@@ -25,7 +25,7 @@ __all__ = ["FileResult", "FileTask", "WorkConfig", "failure", "process_file", "w
 
 # Bump when what a cached verdict means changes (new columns, new rules):
 # old caches are then recomputed instead of reused.
-CACHE_FORMAT = 2  # 2: raw-buffer entries (cache.py) instead of Arrow IPC files
+CACHE_FORMAT = 3  # 2: raw-buffer entries (cache.py); 3: categories from the asset's names, fp2 fingerprints
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,7 @@ class FileResult:
     category: str | None = None
     category_confidence: float | None = None
     category_source: str | None = None
+    category_signals: list[str] | None = None  # what decided an inferred category (the report shows it)
     n_joints: int | None = None
     n_vertices: int | None = None
     fingerprint: str | None = None
@@ -165,7 +166,8 @@ def process_file(task: FileTask, config: WorkConfig) -> FileResult:
 
 
 def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float) -> FileResult:
-    from ..semantics.categories import infer_category
+    from ..semantics.categories import explain_category
+    from ..semantics.lexicon import source_names
     from .dedup import fingerprint
     from .filters import filter_asset
     from .mesh import triangle_terms
@@ -174,10 +176,12 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
     verdict = filter_asset(asset, config.filter_config())
     asset, findings = verdict.asset, verdict.findings  # the cleaned asset: the verdicts are about it
     sk = asset.skeleton
-    category, confidence = infer_category(sk)
+    # The asset's own names (file stem, folders) are a signal too: "Piranha.fbx" with bones "Bone.001".
+    guess = explain_category(sk, source_names(task.path))
+    category, confidence = guess.category, guess.confidence
     result = FileResult(task.path, task.content_id, "accepted", asset_id=asset.asset_id, format=asset.format,
                         category=category, category_confidence=float(confidence),
-                        category_source="inferred", n_joints=sk.n_joints,
+                        category_source="inferred", category_signals=list(guess.signals), n_joints=sk.n_joints,
                         n_vertices=len(asset.vertices), load_s=load_s)
     rejects = [f for f in findings if f.reject]
     if rejects:

@@ -12,6 +12,8 @@ same answer.
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -20,7 +22,7 @@ import numpy as np
 from ..errors import RigbenchError
 from ..skeleton import Skeleton
 
-__all__ = ["CATEGORIES", "infer_category", "load_mapping"]
+__all__ = ["CATEGORIES", "LOW_CONFIDENCE", "CategoryGuess", "explain_category", "infer_category", "load_mapping"]
 
 CATEGORIES = ("humanoid", "tetrapod", "bird", "aquatic", "weapon", "vehicle", "other")
 
@@ -80,6 +82,8 @@ _AQUA = _w("fin fins flipper tentacle tentacles mantle")
 _BIRD = _w("wing wings feather feathers beak")
 _WEAPON = _w("blade sword hilt handle guard barrel trigger magazine bow axe hammer spear staff gun pommel link string")
 _OTHER = _w("rope branch cable gripper leaf stem vine plant")
+_LEG_CHAIN = _w("leg legs thigh shin calf knee upleg")
+_LEG = _LEG_CHAIN | _w("foot feet")
 _VEHICLE = _w("wheel wheels track tire tyre turret door axle chassis suspension propeller rotor car tank hatch")
 
 
@@ -144,31 +148,46 @@ def _n_legs(joints: np.ndarray, parents: np.ndarray) -> int:
     return len(ground_legs(Tree(np.asarray(joints, dtype=np.float64), np.asarray(parents))))
 
 
-def infer_category(skeleton: Skeleton) -> tuple[str, float]:
-    """(category, confidence in [0, 1]) from joint names and skeleton shape.
+def _walker(skeleton: Skeleton) -> bool:
+    """Two side-named leg chains (``Leg1.L`` ... ``Foot.R``), no front/back legs, no arms, wings or fins.
 
-    Names vote per joint (humanoid alias tables and limb words; front/back
-    legs; fins; wings; weapon and vehicle parts). Shape: two legs and two
-    arms found as for a humanoid (``biped``), the number of chains dropping
-    to the ground (``legs``), paired wide side chains (``wide``). Names
-    decide when at least a fifth of the joints (and two) vote for one
-    category; otherwise the shape does: biped -> humanoid, >= 4 legs ->
-    tetrapod, wide chains -> bird with legs, aquatic without, no branching
-    -> other.
+    A two-legged robot or creature named so: a biped walker, which the
+    ground-leg shape test misses when its feet are splayed or its body hangs
+    low.
     """
+    from .names import normalize_name
+
+    legs = [False] * skeleton.n_joints
+    sides: dict[str, int] = {}
+    for i, name in enumerate(skeleton.names):
+        n = normalize_name(name)
+        w = frozenset(n.words)
+        if w & (_ARM | _BIRD | _AQUA | _QUAD):
+            return False
+        legs[i] = bool(w & _LEG) and n.side in ("left", "right")
+        p = int(skeleton.parents[i])
+        # A chain starts at a leg word (feet alone are often IK targets parented to the root).
+        if legs[i] and w & _LEG_CHAIN and not (p >= 0 and legs[p]):
+            sides[n.side] = sides.get(n.side, 0) + 1
+    return sides == {"left": 1, "right": 1}
+
+
+def _from_skeleton(skeleton: Skeleton) -> tuple[str, float, str]:
+    """(category, confidence, the signal that decided) from joint names and skeleton shape alone."""
     from .structure import body_plan
 
     n = skeleton.n_joints
     votes = _name_votes(skeleton)
     if n < 5:
         # A lone arm or a 4-bone sausage is no character (and the min-joints filter drops it).
-        return "other", 0.5
+        return "other", 0.5, f"{n} joints"
     arms = votes.pop("arms")
     best = max(CATEGORIES, key=lambda c: (votes[c], -CATEGORIES.index(c)))
     total = sum(votes.values())
     if votes["bird"] >= 2 and arms == 0 and votes["aquatic"] < votes["bird"]:
         # Wings and no arms make a bird (or a bat) even when its legs are named like a humanoid's.
-        return "bird", round(min(1.0, 0.6 + 0.3 * votes["bird"] / total), 3)
+        return "bird", round(min(1.0, 0.6 + 0.3 * votes["bird"] / total), 3), \
+            f"joint names: {votes['bird']:g} wing/beak names, no arms"
     if votes[best] >= max(2.0, 0.2 * n):
         share = votes[best] / total
         agree = False
@@ -177,24 +196,105 @@ def infer_category(skeleton: Skeleton) -> tuple[str, float]:
         if best == "humanoid":
             biped = _biped(skeleton.joints, skeleton.parents)
             if votes["aquatic"] >= 2 and not biped:
-                return "aquatic", 0.6
+                return "aquatic", 0.6, f"joint names: {votes['aquatic']:g} fin names, not a biped"
             agree = biped
         elif best == "tetrapod":
             agree = _n_legs(skeleton.joints, skeleton.parents) >= 4
-        return best, round(min(1.0, 0.55 + 0.3 * share + (0.15 if agree else 0.0)), 3)
+        signal = f"joint names: {votes[best]:g} of {n} vote {best}" + ("; shape agrees" if agree else "")
+        return best, round(min(1.0, 0.55 + 0.3 * share + (0.15 if agree else 0.0)), 3), signal
+    if _walker(skeleton):
+        return "humanoid", 0.5, "joint names: one left and one right leg chain, no arms"
     plan = body_plan(skeleton.joints, skeleton.parents)
     if plan["branching"] == 0:
-        return "other", 0.5
+        return "other", 0.5, "shape: an unbranched chain"
     if plan["biped"]:
-        return "humanoid", 0.6
+        return "humanoid", 0.6, "shape: biped"
     if plan["fan"] == 1 and plan["legs"] >= 6:
-        return "aquatic", 0.45
+        return "aquatic", 0.45, "shape: chains fanning out, 6+ ground legs"
     if plan["fan"] == -1:
-        return "other", 0.35
+        return "other", 0.35, "shape: chains hanging side by side"
     if plan["legs"] >= 4:
-        return "tetrapod", 0.6
+        return "tetrapod", 0.6, f"shape: {plan['legs']} ground legs"
     if plan["wide"] >= 2:
-        return ("bird", 0.45) if plan["legs"] >= 2 else ("aquatic", 0.4)
+        if plan["legs"] >= 2:
+            return "bird", 0.45, "shape: wide side chains, 2+ legs"
+        return "aquatic", 0.4, "shape: wide side chains, no legs"
     if plan["legs"] >= 2:
-        return "tetrapod", 0.35
-    return "other", 0.3
+        return "tetrapod", 0.35, f"shape: {plan['legs']} ground legs"
+    return "other", 0.3, "shape: no telling feature"
+
+
+@dataclass(frozen=True)
+class CategoryGuess:
+    """An inferred category with its confidence in [0, 1] and the signals that decided it."""
+
+    category: str
+    confidence: float
+    signals: tuple[str, ...]
+
+
+# Below this an inferred category is listed for review in the curation report.
+LOW_CONFIDENCE = 0.6
+
+
+def _name_category(hits: list, skeleton_category: str) -> tuple[str, list] | None:
+    """(category, deciding hits) from the asset's names: the file's own name first, else the nearest folder.
+
+    Within one name, several categories can hit ("Character_Gun", "BlackLionFish"): the
+    skeleton's category wins when it is one of them, else the last word (English compounds
+    put the head noun last: a lion fish is a fish).
+    """
+    for rank in sorted({h.rank for h in hits}):
+        at = [h for h in hits if h.rank == rank]
+        cats = [h.category for h in at]
+        cat = skeleton_category if skeleton_category in cats else cats[-1]
+        return cat, [h for h in at if h.category == cat]
+    return None
+
+
+def explain_category(skeleton: Skeleton, names: Sequence[str] = ()) -> CategoryGuess:
+    """The category of a skeleton and the asset's own names, with confidence and deciding signals.
+
+    ``names``: the asset's names, its own first (file stem, then folders
+    nearest first: ``lexicon.source_names``). Joint names and skeleton
+    shape give a first guess (``_from_skeleton``); a lexicon word in the
+    file's own name then decides (it is the author's label for the asset),
+    one in a folder name only when the skeleton's guess is weak (below
+    0.6). Agreement raises the confidence.
+    """
+    from .lexicon import name_hits
+
+    cat, conf, signal = _from_skeleton(skeleton)
+    if skeleton.n_joints < 5:
+        return CategoryGuess(cat, conf, (signal,))
+    found = _name_category(name_hits(names), cat) if names else None
+    if found is None:
+        return CategoryGuess(cat, conf, (signal,))
+    named, hits = found
+    rank = hits[0].rank
+    said = f"{'file' if rank == 0 else 'folder'} name {hits[0].name!r}: " + ", ".join(
+        sorted({h.word for h in hits})) + f" -> {named}"
+    if named == cat:
+        return CategoryGuess(cat, round(min(1.0, conf + (0.3 if rank == 0 else 0.15)), 3), (said, signal))
+    if rank == 0:
+        return CategoryGuess(named, 0.7, (said, f"overrides {signal} -> {cat}"))
+    if conf < LOW_CONFIDENCE:
+        return CategoryGuess(named, 0.5, (said, f"overrides {signal} -> {cat}"))
+    return CategoryGuess(cat, round(conf * 0.9, 3), (signal, f"disagrees: {said}"))
+
+
+def infer_category(skeleton: Skeleton, names: Sequence[str] = ()) -> tuple[str, float]:
+    """(category, confidence in [0, 1]) from joint names, skeleton shape and the asset's names.
+
+    Names vote per joint (humanoid alias tables and limb words; front/back
+    legs; fins; wings; weapon and vehicle parts). Shape: two legs and two
+    arms found as for a humanoid (``biped``), the number of chains dropping
+    to the ground (``legs``), paired wide side chains (``wide``). Names
+    decide when at least a fifth of the joints (and two) vote for one
+    category; otherwise the shape does: biped -> humanoid, >= 4 legs ->
+    tetrapod, wide chains -> bird with legs, aquatic without, no branching
+    -> other. The asset's own ``names`` (file, folders) then go through the
+    lexicon (``explain_category``).
+    """
+    guess = explain_category(skeleton, names)
+    return guess.category, guess.confidence
