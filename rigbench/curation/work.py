@@ -177,7 +177,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
     asset, findings = verdict.asset, verdict.findings  # the cleaned asset: the verdicts are about it
     sk = asset.skeleton
     # The asset's own names (file stem, folders) are a signal too: "Piranha.fbx" with bones "Bone.001".
-    guess = explain_category(sk, source_names(task.path))
+    guess = explain_category(sk, source_names(task.path), asset.vertices)
     category, confidence = guess.category, guess.confidence
     result = FileResult(task.path, task.content_id, "accepted", asset_id=asset.asset_id, format=asset.format,
                         category=category, category_confidence=float(confidence),

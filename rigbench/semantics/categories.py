@@ -172,8 +172,30 @@ def _walker(skeleton: Skeleton) -> bool:
     return sides == {"left": 1, "right": 1}
 
 
-def _from_skeleton(skeleton: Skeleton) -> tuple[str, float, str]:
-    """(category, confidence, the signal that decided) from joint names and skeleton shape alone."""
+def _fish_body(joints: np.ndarray, vertices: np.ndarray | None) -> bool:
+    """A swimmer's mesh: a body at least 1.5x longer than tall and than wide, the joints running along it.
+
+    (V, 3) vertices and (J, 3) joints, Y up. Horizontal extents are taken
+    along the mesh's principal horizontal axes, so the facing does not
+    matter; the joints must spread further along the body than up it (a
+    vertical test chain in a tube is not a fish).
+    """
+    if vertices is None or len(vertices) < 4:
+        return False
+    v = np.asarray(vertices, np.float64)
+    flat = v[:, [0, 2]] - v[:, [0, 2]].mean(axis=0)
+    _, vecs = np.linalg.eigh(flat.T @ flat)
+    along, across = vecs[:, 1], vecs[:, 0]
+    length, width = np.ptp(flat @ along), np.ptp(flat @ across)
+    height = np.ptp(v[:, 1])
+    if not (length >= 1.5 * height and length >= 1.5 * width and height > 0):
+        return False
+    j = np.asarray(joints, np.float64)
+    return bool(np.ptp(j[:, [0, 2]] @ along) > np.ptp(j[:, 1]))
+
+
+def _from_skeleton(skeleton: Skeleton, vertices: np.ndarray | None = None) -> tuple[str, float, str]:
+    """(category, confidence, the signal that decided) from joint names, skeleton shape and mesh shape."""
     from .structure import body_plan
 
     n = skeleton.n_joints
@@ -205,6 +227,8 @@ def _from_skeleton(skeleton: Skeleton) -> tuple[str, float, str]:
     if _walker(skeleton):
         return "humanoid", 0.5, "joint names: one left and one right leg chain, no arms"
     plan = body_plan(skeleton.joints, skeleton.parents)
+    if plan["legs"] <= 1 and plan["wide"] == 0 and _fish_body(skeleton.joints, vertices):
+        return "aquatic", 0.45, "mesh: a long, low body with the joints along it, no legs"
     if plan["branching"] == 0:
         return "other", 0.5, "shape: an unbranched chain"
     if plan["biped"]:
@@ -252,19 +276,21 @@ def _name_category(hits: list, skeleton_category: str) -> tuple[str, list] | Non
     return None
 
 
-def explain_category(skeleton: Skeleton, names: Sequence[str] = ()) -> CategoryGuess:
+def explain_category(skeleton: Skeleton, names: Sequence[str] = (),
+                     vertices: np.ndarray | None = None) -> CategoryGuess:
     """The category of a skeleton and the asset's own names, with confidence and deciding signals.
 
     ``names``: the asset's names, its own first (file stem, then folders
-    nearest first: ``lexicon.source_names``). Joint names and skeleton
-    shape give a first guess (``_from_skeleton``); a lexicon word in the
+    nearest first: ``lexicon.source_names``); ``vertices``: (V, 3) mesh in
+    the same frame (Y up), for the mesh-shape test. Joint names, skeleton
+    shape and mesh shape give a first guess (``_from_skeleton``); a lexicon word in the
     file's own name then decides (it is the author's label for the asset),
     one in a folder name only when the skeleton's guess is weak (below
     0.6). Agreement raises the confidence.
     """
     from .lexicon import name_hits
 
-    cat, conf, signal = _from_skeleton(skeleton)
+    cat, conf, signal = _from_skeleton(skeleton, vertices)
     if skeleton.n_joints < 5:
         return CategoryGuess(cat, conf, (signal,))
     found = _name_category(name_hits(names), cat) if names else None
@@ -283,7 +309,8 @@ def explain_category(skeleton: Skeleton, names: Sequence[str] = ()) -> CategoryG
     return CategoryGuess(cat, round(conf * 0.9, 3), (signal, f"disagrees: {said}"))
 
 
-def infer_category(skeleton: Skeleton, names: Sequence[str] = ()) -> tuple[str, float]:
+def infer_category(skeleton: Skeleton, names: Sequence[str] = (), vertices: np.ndarray | None = None
+                   ) -> tuple[str, float]:
     """(category, confidence in [0, 1]) from joint names, skeleton shape and the asset's names.
 
     Names vote per joint (humanoid alias tables and limb words; front/back
@@ -293,8 +320,9 @@ def infer_category(skeleton: Skeleton, names: Sequence[str] = ()) -> tuple[str, 
     decide when at least a fifth of the joints (and two) vote for one
     category; otherwise the shape does: biped -> humanoid, >= 4 legs ->
     tetrapod, wide chains -> bird with legs, aquatic without, no branching
-    -> other. The asset's own ``names`` (file, folders) then go through the
-    lexicon (``explain_category``).
+    -> other; a long, low mesh with no legs -> aquatic. The asset's own
+    ``names`` (file, folders) then go through the lexicon
+    (``explain_category``).
     """
-    guess = explain_category(skeleton, names)
+    guess = explain_category(skeleton, names, vertices)
     return guess.category, guess.confidence

@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rigbench.semantics.categories import CATEGORIES, LOW_CONFIDENCE, explain_category
@@ -75,3 +76,22 @@ def test_source_names_and_hits():
     assert [(h.word, h.category, h.rank) for h in hits] == [("catfish", "aquatic", 0), ("fish", "aquatic", 1)]
     assert name_hits(("Manta_ray",))[0].word == "manta"
     assert name_hits(("Bouncer",)) == []
+
+
+def test_without_the_asset_names_the_skeleton_and_mesh_still_carry_most(corpus):
+    blind = infer_all(corpus, LABELS, names=False)
+    assert sum(t == g for _, t, g, _, _ in blind) / len(blind) >= 0.90
+    fish = [g for p, t, g, _, _ in blind if t == "aquatic"]
+    assert fish.count("aquatic") >= 9  # the two six-bone chains and the Bone.00x piranha by mesh shape
+
+
+def test_mesh_shape_tells_a_fish_chain_from_a_test_tube():
+    joints = [[0.2 * k, 0.5, 0.0] for k in range(6)]  # a horizontal chain
+    chain = Skeleton.from_parents(joints, [-1, 0, 1, 2, 3, 4], [f"Main{k}" for k in range(6)])
+    body = np.array([[x, y, z] for x in (-0.1, 1.1) for y in (0.3, 0.7) for z in (-0.15, 0.15)])
+    assert explain_category(chain, vertices=body).category == "aquatic"
+    assert explain_category(chain).category == "other"  # no mesh: no mesh signal
+    upright = Skeleton.from_parents([[0.0, 0.2 * k, 0.0] for k in range(6)], [-1, 0, 1, 2, 3, 4],
+                                    [f"joint{k}" for k in range(6)])
+    tube = body[:, [1, 0, 2]]  # the same box standing up
+    assert explain_category(upright, vertices=tube).category == "other"
