@@ -1,9 +1,11 @@
 """The curation report: ``OUT/report.md`` and a self-contained ``OUT/report.html``.
 
-Counts per status, per rejection reason, per category and per format, and
-a histogram of bone counts of the accepted assets (PNG written next to the
+Counts per status, per rejection reason, per category and per format, a
+histogram of bone counts of the accepted assets (PNG written next to the
 reports and embedded in the HTML as a data URI, so the HTML file stands
-alone).
+alone), and the accepted assets whose inferred category is uncertain
+(confidence below ``LOW_CONFIDENCE``), with the signals that decided it, so
+a curator can pin them with ``--categories FILE``.
 """
 
 from __future__ import annotations
@@ -20,7 +22,16 @@ import numpy as np
 
 from ..dataset.shards import atomic_path
 
-__all__ = ["bone_histogram_png", "summarize", "write_report"]
+__all__ = ["bone_histogram_png", "review_categories", "summarize", "write_report"]
+
+
+def review_categories(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Accepted assets with an inferred category below ``LOW_CONFIDENCE``, least confident first."""
+    from ..semantics.categories import LOW_CONFIDENCE
+
+    low = [r for r in records if r["status"] == "accepted" and r.get("category_source") == "inferred"
+           and r.get("category_confidence") is not None and r["category_confidence"] < LOW_CONFIDENCE]
+    return sorted(low, key=lambda r: (r["category_confidence"], r["path"]))
 
 
 def summarize(records: Sequence[dict[str, Any]]) -> dict[str, list[tuple[str, int]]]:
@@ -88,7 +99,13 @@ def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Pa
     md = ["# rigbench curation report", "",
           f"{len(records)} files; {sum(r['status'] == 'accepted' for r in records)} accepted.", ""]
     md += [_md_table(title, rows) for title, rows in tables.items()]
-    md += ["## bone counts", "", "![bone-count histogram](bones.png)", "", "## rejected and failed files", "",
+    review = review_categories(records)
+    md += [f"## categories to review ({len(review)}: inferred with low confidence)", "",
+           "Pin them with `rigbench curate ... --categories FILE` (path,category).", "",
+           "| path | category | confidence | signals |", "|---|---|---:|---|"]
+    md += [f"| {r['path']} | {r['category']} | {r['category_confidence']:.2f} | "
+           f"{'; '.join(r.get('category_signals') or []).replace('|', '/')} |" for r in review] or ["| (none) | | | |"]
+    md += ["", "## bone counts", "", "![bone-count histogram](bones.png)", "", "## rejected and failed files", "",
            "| path | status | reason | detail |", "|---|---|---|---|"]
     md += [f"| {r['path']} | {r['status']} | {r.get('reason')} | {(r.get('detail') or '').replace('|', '/')} |"
            for r in problems]
@@ -102,6 +119,12 @@ def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Pa
             "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}</style></head><body>"
             f"<h1>rigbench curation report</h1><p>{len(records)} files.</p>"
             + "".join(_html_table(t, r) for t, r in tables.items())
+            + f"<h2>categories to review ({len(review)}: inferred with low confidence)</h2>"
+            + "<table><tr><th>path</th><th>category</th><th>confidence</th><th>signals</th></tr>"
+            + ("".join(f"<tr><td>{html.escape(r['path'])}</td><td>{html.escape(r['category'])}</td>"
+                       f"<td>{r['category_confidence']:.2f}</td>"
+                       f"<td>{html.escape('; '.join(r.get('category_signals') or []))}</td></tr>" for r in review)
+               or "<tr><td>(none)</td><td></td><td></td><td></td></tr>") + "</table>"
             + f"<h2>bone counts</h2><img alt='bone-count histogram' src='data:image/png;base64,"
               f"{base64.b64encode(png).decode()}'>"
             + f"<h2>rejected and failed files</h2><table><tr><th>path</th><th>status</th><th>reason</th>"

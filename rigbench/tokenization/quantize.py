@@ -1,10 +1,20 @@
 """Coordinate quantization shared by every tokenizer.
 
-B bins of width ``1 / B`` tile [-0.5, 0.5] (the normalized frame: mesh bbox
-centred at the origin, longest side 1). Bin ``k`` covers
-``[-0.5 + k / B, -0.5 + (k + 1) / B)`` and decodes to its centre, so a
-coordinate inside the range comes back within half a bin (``0.5 / B``).
-The upper edge 0.5 itself falls in the last bin.
+The normalized frame puts the mesh bbox at [-0.5, 0.5] (centred, longest
+side 1), but joints may stick out of the mesh: end joints above the head,
+IK targets, a tail tip. The quantization range is therefore the mesh box
+plus a margin of ``MARGIN`` (1/16 of the size) on every side:
+``[-HALF, HALF]`` with ``HALF = 0.5 + MARGIN``. B bins of width
+``2 * HALF / B`` tile it; bin ``k`` covers
+``[-HALF + k * w, -HALF + (k + 1) * w)`` and decodes to its centre, so a
+coordinate inside the range comes back within half a bin (``HALF / B``).
+The upper edge itself falls in the last bin. Joints further out than the
+margin are clipped to the edge bins (or refused with ``clip=False``). The
+metric frame is untouched: rows keep their ``center`` and ``scale``.
+
+Measured on the corpus (bench/bench_tokenize_range.py): 11 of 52 accepted
+assets have a joint outside the mesh box, at most 0.029 of the size out;
+with the margin none is clipped, for a bin 12.5% wider.
 """
 
 from __future__ import annotations
@@ -13,36 +23,39 @@ import numpy as np
 
 from ..errors import TokenizationError
 
-__all__ = ["dequantize", "find_collisions", "quantize", "voxel_keys"]
+__all__ = ["HALF", "MARGIN", "dequantize", "find_collisions", "quantize", "voxel_keys"]
+
+MARGIN = 0.0625  # quantization range beyond the mesh box, per side (fraction of the size)
+HALF = 0.5 + MARGIN  # half-width of the quantization range
 
 
-def quantize(points: np.ndarray, bins: int, clip: bool = True) -> np.ndarray:
+def quantize(points: np.ndarray, bins: int, clip: bool = True, *, half: float = HALF) -> np.ndarray:
     """Bin indices of normalized coordinates.
 
     points: (..., 3) float. Returns (..., 3) int64 in [0, bins). Coordinates
-    outside [-0.5, 0.5] (joints may stick out of the mesh bbox) land in the
-    edge bins when ``clip``; otherwise they raise ``TokenizationError``
-    naming the first offending point.
+    outside [-half, half] (joints further out of the mesh bbox than the
+    margin) land in the edge bins when ``clip``; otherwise they raise
+    ``TokenizationError`` naming the first offending point.
     """
     points = np.asarray(points, dtype=np.float64)
     # Truncation equals floor for the non-negative values that survive the
     # clip below (negative ones all clip to bin 0), and is cheaper.
-    q = ((points + 0.5) * bins).astype(np.int64)
-    if not clip and ((points < -0.5) | (points > 0.5)).any():
+    q = ((points + half) * (bins / (2.0 * half))).astype(np.int64)
+    if not clip and ((points < -half) | (points > half)).any():
         flat = points.reshape(-1, points.shape[-1])
-        k = int(np.flatnonzero(((flat < -0.5) | (flat > 0.5)).any(1))[0])
+        k = int(np.flatnonzero(((flat < -half) | (flat > half)).any(1))[0])
         raise TokenizationError(
-            f"joint {k} at {flat[k].tolist()} lies outside the normalized range [-0.5, 0.5]"
-            " (normalize the asset, or tokenize with clip=True)"
+            f"joint {k} at {flat[k].tolist()} lies outside the quantization range [-{half:g}, {half:g}]"
+            " (the mesh box plus its margin; normalize the asset, or tokenize with clip=True)"
         )
     np.minimum(q, bins - 1, out=q)
     np.maximum(q, 0, out=q)
     return q
 
 
-def dequantize(q: np.ndarray, bins: int) -> np.ndarray:
-    """Bin centres: (..., 3) ints in [0, bins) -> (..., 3) float64 in (-0.5, 0.5)."""
-    return (np.asarray(q, dtype=np.float64) + 0.5) / bins - 0.5
+def dequantize(q: np.ndarray, bins: int, *, half: float = HALF) -> np.ndarray:
+    """Bin centres: (..., 3) ints in [0, bins) -> (..., 3) float64 in (-half, half)."""
+    return ((np.asarray(q, dtype=np.float64) + 0.5) / bins - 0.5) * (2.0 * half)
 
 
 def voxel_keys(q: np.ndarray, bins: int) -> np.ndarray:

@@ -62,7 +62,7 @@ __all__ = ["SCHEMES", "TYPED_GROUPS", "DecodeResult", "Tokenizer", "Vocab", "get
 class Tokenizer:
     """Base: options, special tokens, sequence framing; subclasses order and pack joints.
 
-    bins: coordinate bins over [-0.5, 0.5]; add_special: wrap in BOS ... EOS;
+    bins: coordinate bins over the mesh box plus its margin (``quantize.HALF``); add_special: wrap in BOS ... EOS;
     typed_groups: one GROUP token per group name; clip: clip joints outside
     the range into the edge bins (else ``TokenizationError``); category:
     default taxonomy choice for labels (``orders.resolve_taxonomy``).

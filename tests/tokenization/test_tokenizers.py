@@ -11,6 +11,7 @@ from rigbench.errors import MalformedSequenceError, SequenceTooLongError, Tokeni
 from rigbench.resources import taxonomy
 from rigbench.skeleton import Skeleton
 from rigbench.tokenization import get_tokenizer
+from rigbench.tokenization.quantize import HALF, dequantize, quantize
 from rigbench.tokenization.tokenizers import SCHEMES
 
 B = 128
@@ -18,7 +19,7 @@ B = 128
 
 def at_bins(*xyz: int, bins: int = B) -> list[float]:
     """Coordinates at the centre of the given bins, so expected tokens are the bins themselves."""
-    return [(k + 0.5) / bins - 0.5 for k in xyz]
+    return dequantize(np.array(xyz), bins).tolist()
 
 
 def random_tree(seed: int, n: int, coarse: bool, category: str):
@@ -57,7 +58,7 @@ def check_roundtrip(tok, skeleton: Skeleton, labels, category) -> None:
     dec_parents = res.skeleton.parents
     mapped = np.where(dec_parents < 0, -1, m[np.maximum(dec_parents, 0)])
     np.testing.assert_array_equal(mapped, skeleton.parents[m])
-    assert np.abs(res.skeleton.joints - skeleton.joints[m]).max() <= 0.5 / tok.bins + 1e-12
+    assert np.abs(res.skeleton.joints - skeleton.joints[m]).max() <= HALF / tok.bins + 1e-12
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -280,7 +281,7 @@ def test_parent_index_cap_and_other_errors():
     with pytest.raises(TokenizationError, match="13 labels"):
         get_tokenizer("semantic").encode(Skeleton(np.zeros((2, 3)), [-1, 0], "ab"), labels)
     far = Skeleton(np.array([[0.0, 0, 0], [0.7, 0, 0]]), [-1, 0], "ab")
-    with pytest.raises(TokenizationError, match="outside the normalized range"):
+    with pytest.raises(TokenizationError, match="outside the quantization range"):
         get_tokenizer("dfs", clip=False).encode(far)
     assert get_tokenizer("dfs").encode(far).tolist()[7] == 127  # clipped into the last bin
 
@@ -324,3 +325,17 @@ def test_roundtrip_on_synth_skeletons():
             check_roundtrip(tok, asset.skeleton, list(asset.skeleton.labels), asset.category)
             checked += 1
     assert checked > 200
+
+
+def test_joints_outside_the_mesh_box_round_trip_within_the_margin():
+    # An end joint 3% above the mesh box (a head-top, an IK target): inside the margin, so it is not clipped.
+    sk = Skeleton(np.array([[0.0, 0.0, 0.0], [0.0, 0.3, 0.1], [-0.2, 0.53, -0.54]]), [-1, 0, 1], "abc")
+    for scheme in ("dfs", "bfs", "semantic"):
+        tok = get_tokenizer(scheme, bins=128)
+        labels = ["pelvis", "spine", "head"]
+        res = tok.decode(tok.encode(sk, labels, category="humanoid"))
+        m = tok.order(sk, labels, category="humanoid")[res.seq_index]
+        assert res.ok and np.abs(res.skeleton.joints - sk.joints[m]).max() <= HALF / 128 + 1e-12, scheme
+    # Beyond the margin it is clipped to the edge bin (or refused with clip=False).
+    assert quantize(np.array([[0.0, 0.7, -0.7]]), 128).tolist() == [[64, 127, 0]]
+    assert abs(dequantize(np.array([127]), 128)[0] - (HALF - HALF / 128)) < 1e-12
