@@ -8,6 +8,7 @@ from rigbench.models.decoder import SkeletonModel  # noqa: E402
 from rigbench.models.generate import JointGrammar, generate, sample_next  # noqa: E402
 from rigbench.skeleton import Skeleton  # noqa: E402
 from rigbench.tokenization import get_tokenizer  # noqa: E402
+from rigbench.tokenization.quantize import HALF  # noqa: E402
 
 
 def _model(tok, seed=0, **kw):
@@ -117,7 +118,7 @@ def test_constrained_continuation_of_a_main_bone_prefix_keeps_the_prefix():
     for ids in outs:
         res = tok.continue_from_prefix(prefix, ids, strict=True)
         assert res.n_prefix == 4
-        np.testing.assert_allclose(res.skeleton.joints[:4], joints, atol=0.5 / 128)
+        np.testing.assert_allclose(res.skeleton.joints[:4], joints, atol=HALF / 128)
 
 
 def test_grammar_masks_follow_the_tuple_rules():

@@ -12,6 +12,7 @@ from rigbench.cli import main  # noqa: E402
 from rigbench.models.predict import level_range, resolve_cls, resolve_density  # noqa: E402
 from rigbench.models.train import load_run  # noqa: E402
 from rigbench.tokenization import get_tokenizer  # noqa: E402
+from rigbench.tokenization.quantize import HALF  # noqa: E402
 
 from .shards import write_split_dataset  # noqa: E402
 
@@ -69,7 +70,7 @@ def test_predict_with_ground_truth_main_bones_keeps_them(trained, tmp_path):
     assert len(got) >= n_main
     # Every given main joint comes back at its bin centre.
     d = np.linalg.norm(got[:, None] - sk.joints[None, [k for k in range(sk.n_joints)]], axis=-1).min(0)
-    assert (np.sort(d)[:n_main] <= np.sqrt(3) * 0.5 / 128 + 1e-6).all()
+    assert (np.sort(d)[:n_main] <= np.sqrt(3) * HALF / 128 + 1e-6).all()
 
 
 def test_bad_flags_are_one_line_errors(trained, tmp_path, capsys):
@@ -97,7 +98,7 @@ def test_predict_with_a_main_bone_file_and_folder(trained, tmp_path):
                  "--max-new-tokens", "20", "--out", str(out)]) == 0
     for f in out.glob("*.json"):
         got = np.asarray(json.loads(f.read_text())["joints"])
-        np.testing.assert_allclose(got[:4], main_joints, atol=0.5 / 128 + 1e-6)
+        np.testing.assert_allclose(got[:4], main_joints, atol=HALF / 128 + 1e-6)
     folder = tmp_path / "per_asset"
     folder.mkdir()
     (folder / f"{next(out.glob('*.json')).stem}.json").write_text(one.read_text())
