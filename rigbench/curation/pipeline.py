@@ -46,7 +46,9 @@ class CurateConfig:
     processes (None: all cores); timeout: seconds per file (None: none);
     executor: "local" | "ray"; shard_bytes: target uncompressed shard size;
     categories: mapping file (path or asset id -> category); memory_limit:
-    bytes of address space per local worker (None: no cap).
+    bytes of address space per local worker (None: no cap); audit: draw
+    the report's thumbnails of rejected assets and per-category contact
+    sheets (``curation/audit.py``), at most ``audit_rejected`` thumbnails.
     """
 
     work: WorkConfig = field(default_factory=WorkConfig)
@@ -57,6 +59,8 @@ class CurateConfig:
     shard_bytes: int = 256 << 20
     categories: Path | None = None
     memory_limit: int | None = None
+    audit: bool = True
+    audit_rejected: int = 200
 
 
 @dataclass
@@ -259,7 +263,12 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     from ..dataset.generations import curated_fingerprint
     from .report import write_report
 
-    write_report(out, records)
+    audit = None
+    if config.audit:
+        from .audit import build_audit
+
+        audit = build_audit(raw, records, config.work, max_rejected=config.audit_rejected)
+    write_report(out, records, audit)
     fingerprint = curated_fingerprint(config.work.key(), ((r.asset_id, r.path, r.category, groups[r.asset_id])
                                                           for r in accepted))
     extra: dict[str, Any] = {"fingerprint": fingerprint}

@@ -88,8 +88,66 @@ def _html_table(title: str, rows: list[tuple[str, int]]) -> str:
     return f"<h2>{html.escape(title)}</h2><table><tr><th></th><th>count</th></tr>{body}</table>"
 
 
-def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Path]:
-    """Write ``report.md``, ``report.html`` and ``bones.png`` under ``out``; returns the two reports."""
+def _audit_files(out: Path, audit: Any) -> tuple[dict[str, str], dict[str, str]]:
+    """Write the audit PNGs under ``out/audit/``; returns {path: file}, {category: file} (relative to ``out``)."""
+    thumbs, sheets = {}, {}
+    for k, path in enumerate(sorted(audit.rejected)):
+        thumbs[path] = f"audit/rejected-{k:04d}.png"
+    for cat in sorted(audit.sheets):
+        sheets[cat] = f"audit/accepted-{cat}.png"
+    pngs = [(thumbs[p], audit.rejected[p]) for p in thumbs] + [(sheets[c], audit.sheets[c]) for c in sheets]
+    for rel, png in pngs:
+        with atomic_path(out / rel) as tmp:
+            tmp.write_bytes(png)
+    return thumbs, sheets
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode()
+
+
+def _audit_md(audit: Any, thumbs: dict[str, str], sheets: dict[str, str], problems: list) -> list[str]:
+    md = ["", "## visual audit: rejected assets", "",
+          "Mesh in grey, skeleton in green; magenta: the joints the verdict blames (leaves outside the mesh for "
+          "`terminal_outside_mesh`, the roots for `multiple_roots`).", ""]
+    for r in problems:
+        if r["path"] in thumbs:
+            md += [f"### {r['path']} ({r.get('reason')}, {audit.marked.get(r['path'], 0)} joints marked)", "",
+                   f"![{r['path']}]({thumbs[r['path']]})", ""]
+        elif r["path"] in audit.missing:
+            md += [f"### {r['path']} ({r.get('reason')})", "", audit.missing[r["path"]], ""]
+    md += ["## visual audit: accepted assets by category", ""]
+    for cat, rel in sheets.items():
+        drawn, total = audit.sheet_counts[cat]
+        md += [f"### {cat} ({drawn} of {total} drawn)", "", f"![{cat}]({rel})", ""]
+    return md
+
+
+def _audit_html(audit: Any, problems: list) -> str:
+    cells = []
+    for r in problems:
+        p = r["path"]
+        if p in audit.rejected:
+            cells.append(f"<figure><img alt='{html.escape(p)}' src='{_data_uri(audit.rejected[p])}'>"
+                         f"<figcaption>{html.escape(p)}<br>{html.escape(str(r.get('reason')))}: "
+                         f"{audit.marked.get(p, 0)} joints marked</figcaption></figure>")
+        elif p in audit.missing:
+            cells.append(f"<figure class='none'><div>{html.escape(audit.missing[p])}</div>"
+                         f"<figcaption>{html.escape(p)}<br>{html.escape(str(r.get('reason')))}</figcaption></figure>")
+    sheets = "".join(f"<h3>{html.escape(c)} ({audit.sheet_counts[c][0]} of {audit.sheet_counts[c][1]} drawn)</h3>"
+                     f"<img alt='{html.escape(c)}' src='{_data_uri(png)}'>" for c, png in sorted(audit.sheets.items()))
+    return ("<h2>visual audit: rejected assets</h2><p>Mesh in grey, skeleton in green; magenta: the joints the "
+            "verdict blames (leaves outside the mesh, extra roots).</p>"
+            f"<div class='thumbs'>{''.join(cells)}</div><h2>visual audit: accepted assets by category</h2>{sheets}")
+
+
+def write_report(out: Path, records: Sequence[dict[str, Any]], audit: Any = None) -> tuple[Path, Path]:
+    """Write ``report.md``, ``report.html`` and ``bones.png`` under ``out``; returns the two reports.
+
+    ``audit``: a ``curation.audit.Audit`` to show (thumbnails of rejected
+    assets, contact sheets per category); its PNGs go to ``out/audit/`` and
+    are embedded in the HTML.
+    """
     tables = summarize(records)
     bones = [int(r["n_joints"]) - 1 for r in records if r["status"] == "accepted" and r.get("n_joints")]
     png = bone_histogram_png(bones)
@@ -109,6 +167,9 @@ def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Pa
            "| path | status | reason | detail |", "|---|---|---|---|"]
     md += [f"| {r['path']} | {r['status']} | {r.get('reason')} | {(r.get('detail') or '').replace('|', '/')} |"
            for r in problems]
+    if audit is not None:
+        thumbs, sheet_files = _audit_files(out, audit)
+        md += _audit_md(audit, thumbs, sheet_files, problems)
     md_path, html_path = out / "report.md", out / "report.html"
     with atomic_path(md_path) as tmp:
         tmp.write_text("\n".join(md) + "\n")
@@ -116,7 +177,9 @@ def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Pa
                    f"</td><td>{html.escape(r.get('detail') or '')}</td></tr>" for r in problems)
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>rigbench curation report</title><style>"
             "body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
-            "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}</style></head><body>"
+            "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}"
+            ".thumbs{display:flex;flex-wrap:wrap;gap:8px}figure{margin:0;width:240px;font-size:11px}"
+            "figure.none div{height:120px;border:1px dashed #aaa;padding:4px}</style></head><body>"
             f"<h1>rigbench curation report</h1><p>{len(records)} files.</p>"
             + "".join(_html_table(t, r) for t, r in tables.items())
             + f"<h2>categories to review ({len(review)}: inferred with low confidence)</h2>"
@@ -128,7 +191,8 @@ def write_report(out: Path, records: Sequence[dict[str, Any]]) -> tuple[Path, Pa
             + f"<h2>bone counts</h2><img alt='bone-count histogram' src='data:image/png;base64,"
               f"{base64.b64encode(png).decode()}'>"
             + f"<h2>rejected and failed files</h2><table><tr><th>path</th><th>status</th><th>reason</th>"
-              f"<th>detail</th></tr>{rows}</table></body></html>\n")
+              f"<th>detail</th></tr>{rows}</table>"
+            + (_audit_html(audit, problems) if audit is not None else "") + "</body></html>\n")
     with atomic_path(html_path) as tmp:
         tmp.write_text(page)
     return md_path, html_path

@@ -54,6 +54,7 @@ __all__ = [
     "check_containment",
     "clean_asset",
     "filter_asset",
+    "outside_leaves",
     "run_filters",
 ]
 
@@ -132,20 +133,34 @@ def clean_asset(asset: RiggedAsset, config: FilterConfig = FilterConfig()) -> tu
     return asset, findings
 
 
-def check_containment(asset: RiggedAsset, config: FilterConfig = FilterConfig()) -> list[Finding]:
-    """``terminal_outside_mesh`` for leaves outside their skinned mesh part (see filters_containment)."""
+def outside_leaves(asset: RiggedAsset, config: FilterConfig = FilterConfig()) -> np.ndarray:
+    """Joint indices of the leaves ``terminal_outside_mesh`` blames (the curation report marks them)."""
     if len(asset.faces) == 0:
-        return []
+        return np.zeros(0, np.int64)
+    res = _containment(asset, config)
+    return np.asarray(res.leaves, np.int64)[~res.ok]
+
+
+def _containment(asset: RiggedAsset, config: FilterConfig):
     scale = asset.normalization.scale
     sk, skin = asset.skeleton, asset.skin
     empty = np.zeros(0, np.int64)
-    res = check_leaf_containment(
+    return check_leaf_containment(
         sk.joints, sk.parents, asset.vertices, asset.faces,
         empty if skin is None else skin.vertex, empty if skin is None else skin.joint,
         np.zeros(0) if skin is None else skin.weight,
         margin=config.containment_margin * scale, distance=config.containment_distance * scale,
         weld=TOL.same_point * scale, share=config.containment_share,
     )
+
+
+def check_containment(asset: RiggedAsset, config: FilterConfig = FilterConfig()) -> list[Finding]:
+    """``terminal_outside_mesh`` for leaves outside their skinned mesh part (see filters_containment)."""
+    if len(asset.faces) == 0:
+        return []
+    scale = asset.normalization.scale
+    sk = asset.skeleton
+    res = _containment(asset, config)
     bad = np.flatnonzero(~res.ok)
     if len(bad) == 0:
         return []

@@ -1,0 +1,183 @@
+"""Renders of a mesh with skeletons and marked joints, as PNG bytes.
+
+Shared by the curation report (thumbnails of rejected assets, contact
+sheets; ``curation/audit.py``) and the leaderboard gallery (ground truth
+and prediction; ``benchmark/render.py`` re-exports this module), so it lives
+on the lower floor.
+
+pyvista (the ``render`` extra) draws off-screen; with no X server it needs
+VTK's EGL (or OSMesa) window, which the pip ``vtk`` wheel selects when
+``VTK_DEFAULT_OPENGL_WINDOW`` says so. A broken GL stack can crash the
+process rather than raise, so ``renderer()`` first draws a sphere in a child
+process and falls back to matplotlib's 3D axes when that fails or pyvista is
+not installed. Inputs are normalized-frame arrays: vertices (V, 3), faces
+(F, 3), joints (J, 3), parents (J,) with -1 for the root.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+__all__ = ["GT_COLOR", "MARK_COLOR", "PRED_COLOR", "render_asset", "render_pair", "renderer"]
+
+GT_COLOR = "#1b9e77"  # ground truth: green
+PRED_COLOR = "#d95f02"  # prediction: orange
+MARK_COLOR = "#e7298a"  # joints a filter blamed: magenta
+_MESH_COLOR = "#b0b0b0"
+_PROBE = (
+    "import pyvista as pv; p = pv.Plotter(off_screen=True, window_size=(64, 64)); "
+    "p.add_mesh(pv.Sphere()); img = p.screenshot(return_img=True); p.close(); "
+    "assert img.std() > 0"
+)
+
+
+def _gl_env() -> dict[str, str]:
+    env = dict(os.environ)
+    if not env.get("DISPLAY") and sys.platform.startswith("linux"):
+        env.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    return env
+
+
+@functools.cache
+def renderer() -> str:
+    """"pyvista" when an off-screen pyvista render works here, else "matplotlib"."""
+    try:
+        import pyvista  # noqa: F401
+    except ImportError:
+        return "matplotlib"
+    try:
+        done = subprocess.run([sys.executable, "-c", _PROBE], env=_gl_env(), capture_output=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired):
+        return "matplotlib"
+    if done.returncode != 0:
+        return "matplotlib"
+    os.environ.update({k: v for k, v in _gl_env().items() if k == "VTK_DEFAULT_OPENGL_WINDOW"})
+    return "pyvista"
+
+
+def _bones(joints: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(B, 2) joint index pairs (parent, child)."""
+    child = np.flatnonzero(np.asarray(parents) >= 0)
+    return np.stack([np.asarray(parents)[child], child], axis=1)
+
+
+def _pyvista(vertices, faces, skeletons, title: str, size: int, marks=None) -> bytes:
+    import pyvista as pv
+    from PIL import Image
+
+    plotter = pv.Plotter(off_screen=True, window_size=(size, size))
+    plotter.set_background("white")
+    if len(vertices) and len(faces):
+        cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
+        plotter.add_mesh(pv.PolyData(np.asarray(vertices, float), cells), color=_MESH_COLOR, opacity=0.25)
+    for joints, parents, color in skeletons:
+        j = np.asarray(joints, float)
+        bones = _bones(j, parents)
+        if len(bones):
+            lines = np.hstack([np.full((len(bones), 1), 2), bones]).ravel()
+            plotter.add_mesh(pv.PolyData(j, lines=lines), color=color, line_width=4)
+        plotter.add_points(j, color=color, point_size=9, render_points_as_spheres=True)
+    if marks is not None and len(marks):
+        plotter.add_points(np.asarray(marks, float), color=MARK_COLOR, point_size=22, render_points_as_spheres=True)
+    plotter.add_text(title, font_size=9, color="black")
+    plotter.view_xy()  # Y up, looking down -Z: the front of a canonical-frame asset
+    plotter.camera.azimuth = 25
+    plotter.camera.elevation = 10
+    plotter.reset_camera()  # refit after turning, so nothing is cut off
+    img = plotter.screenshot(return_img=True)
+    plotter.close()
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _matplotlib(vertices, faces, skeletons, title: str, size: int, marks=None, *, mesh_alpha: float = 0.08,
+                zoom: float = 1.0) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(size / 100, size / 100), dpi=100)
+    ax = fig.add_subplot(projection="3d")
+    # Canonical Y up drawn as matplotlib's vertical z: plot (x, z, y).
+    swap = [0, 2, 1]
+    v = np.asarray(vertices, float)
+    if len(v) and len(faces):
+        tris = v[np.asarray(faces)][:, :, swap]
+        ax.add_collection3d(Poly3DCollection(tris, facecolor=_MESH_COLOR, alpha=mesh_alpha, linewidth=0))
+    for joints, parents, color in skeletons:
+        j = np.asarray(joints, float)[:, swap]
+        for p, c in _bones(j, parents):
+            ax.plot(*j[[p, c]].T, color=color, linewidth=2)
+        ax.scatter(*j.T, color=color, s=8, depthshade=False)
+    if marks is not None and len(marks):
+        ax.scatter(*np.asarray(marks, float)[:, swap].T, color=MARK_COLOR, s=60, depthshade=False)
+    ax.set_xlim(-0.5, 0.5)
+    ax.set_ylim(-0.5, 0.5)
+    ax.set_zlim(-0.5, 0.5)
+    ax.set_axis_off()
+    if zoom != 1.0:
+        fig.subplots_adjust(0, 0, 1, 0.92)
+        ax.set_box_aspect((1, 1, 1), zoom=zoom)
+    ax.set_title(title, fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def render_asset(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    skeleton: tuple[np.ndarray, np.ndarray],
+    *,
+    marks: np.ndarray | None = None,
+    title: str = "",
+    size: int = 240,
+    backend: str | None = None,
+) -> bytes:
+    """PNG bytes: the mesh, one skeleton ``(joints, parents)`` in green and ``marks`` (K, 3) in magenta.
+
+    Inputs in the normalized frame. ``backend`` as for ``render_pair``.
+    """
+    # Thumbnails: a denser mesh and a closer camera than the gallery's, to read them small.
+    return _render(vertices, faces, [(skeleton[0], skeleton[1], GT_COLOR)], title, size, backend, marks,
+                   mesh_alpha=0.2, zoom=1.6)
+
+
+def _render(vertices, faces, skeletons, title, size, backend, marks=None, **style) -> bytes:
+    if (backend or renderer()) == "pyvista":
+        try:
+            return _pyvista(vertices, faces, skeletons, title, size, marks)
+        except Exception:  # VTK raises many types; one bad render must not lose the page
+            pass
+    return _matplotlib(vertices, faces, skeletons, title, size, marks, **style)
+
+
+def render_pair(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    gt: tuple[np.ndarray, np.ndarray],
+    pred: tuple[np.ndarray, np.ndarray] | None,
+    *,
+    title: str = "",
+    size: int = 360,
+    backend: str | None = None,
+) -> bytes:
+    """PNG bytes: the mesh, the ground truth ``(joints, parents)`` in green and the prediction in orange.
+
+    ``pred`` None draws the ground truth only (a failed prediction).
+    ``backend`` "pyvista" or "matplotlib"; default ``renderer()``.
+    """
+    skeletons = [(gt[0], gt[1], GT_COLOR)]
+    if pred is not None:
+        skeletons.append((pred[0], pred[1], PRED_COLOR))
+    return _render(vertices, faces, skeletons, title, size, backend)
