@@ -25,6 +25,14 @@ Pure logic over arrays; reading the dataset and writing split files is
   joint-count distribution inside every bin, not just the bin masses.
   Without ``stratify`` every group has the same key, so the cells simply
   follow the hash order: a seeded, group-aware random split.
+* **One bin, all categories at once** (``_fill_joint``): the strata of one
+  joint bin (``humanoid/5-49``, ``tetrapod/5-49``, ...) are filled
+  together: groups and singletons are walked over the whole bin's joint
+  order, each stratum taking until its own quota is met. A group drawn at
+  one end of a category's range is then balanced by the other categories'
+  singletons, so the bin's joint-count distribution holds even where one
+  stratum has no singletons left to compensate; every stratum's count is
+  still its own quota.
 * **Large groups**: multi-asset groups get their proportional share of the
   quota and are drawn among themselves (per group, so every asset has the
   same chance of test whatever its group's size); singletons then fill
@@ -358,6 +366,75 @@ def _fill(sizes: np.ndarray, keys: np.ndarray, hashes: np.ndarray, quota: int) -
     return take
 
 
+def _fill_joint(sizes: np.ndarray, keys: np.ndarray, hashes: np.ndarray, part: np.ndarray,
+                quotas: np.ndarray) -> np.ndarray:
+    """``_fill`` for several strata of one joint bin at once: (U,) sizes, keys, hashes, part (stratum
+    index into ``quotas``) -> (U,) bool, each stratum taking exactly min(its quota, what fits).
+
+    Groups are drawn over the whole bin as ``_fill`` draws them in one
+    stratum (fair chances, proportional share), within each stratum's
+    quota. Singletons are then walked in joint-count order over the whole
+    bin, against the bin's cumulative target minus the drawn groups' ramps,
+    each stratum taking while it still needs assets; a sweep in hash order
+    tops up any stratum still short. A group drawn at the low end of one
+    category's bin is thus balanced by the other categories' singletons too,
+    not only by its own stratum's (which may have none left there).
+    """
+    take = np.zeros(len(sizes), dtype=bool)
+    quotas = np.asarray(quotas, dtype=np.int64)
+    q_all = int(quotas.sum())
+    total = int(sizes.sum())
+    if q_all <= 0 or total == 0:
+        return take
+    order = np.lexsort((hashes, keys))
+    s, h, pt = sizes[order].astype(np.int64), hashes[order], part[order]
+    multi = s >= 2
+    picked = np.zeros(len(s), dtype=bool)
+    need = quotas.copy()
+    n_multi = int(s[multi].sum())
+    if n_multi:
+        # Groups drawn over the whole bin (their proportional share of its quota), so two
+        # categories do not both draw a group from the same end of the joint range.
+        q_multi = min(q_all, (2 * n_multi * q_all + total) // (2 * total))
+        sub = np.flatnonzero(multi)
+        g_cell = _cells(s[sub], max(q_multi, 1))
+        drawn = 0
+        for k in np.lexsort((h[sub], g_cell)):
+            pos = sub[k]
+            if q_multi and drawn < g_cell[k] + 1 and s[pos] <= need[pt[pos]] and drawn + s[pos] <= q_multi:
+                picked[pos] = True
+                need[pt[pos]] -= int(s[pos])
+                drawn += int(s[pos])
+    start = np.cumsum(s) - s
+    centre = (start + s / 2.0) * q_all / total
+    lo = centre[picked] - s[picked] / 2.0
+    bounds = np.arange(1, q_all + 1, dtype=np.float64)
+    spread = _ramp_sum(bounds, lo) - _ramp_sum(bounds, lo + s[picked])
+    targets = np.maximum(np.floor(bounds - spread + 0.5), 0).astype(np.int64)
+    cell = _cells(s, q_all)
+    taken = 0  # singletons only: ``targets`` already discount the drawn groups
+    for pos in np.lexsort((h, cell)):
+        if not multi[pos] and need[pt[pos]] > 0 and taken < targets[cell[pos]]:
+            picked[pos] = True
+            need[pt[pos]] -= 1
+            taken += 1
+    for pos in np.argsort(h, kind="stable"):  # top-up sweep: whatever still fits its stratum
+        if not picked[pos] and 0 < s[pos] <= need[pt[pos]]:
+            picked[pos] = True
+            need[pt[pos]] -= int(s[pos])
+    take[order[picked]] = True
+    return take
+
+
+def _bin_of(stratum: str, by: tuple[str, ...]) -> str | None:
+    """The strata filled together: those differing only in category (None: fill alone)."""
+    if POOL in stratum.split("/") or "category" not in by or len(by) < 2:
+        return None
+    parts = stratum.split("/")
+    del parts[by.index("category")]
+    return "/".join(parts)
+
+
 def _mode(values: list[str]) -> str:
     best: dict[str, int] = {}
     for v in values:
@@ -440,12 +517,25 @@ def assign_splits(
 
     group_split = np.array(locked, dtype=object)
     stratum_arr = np.array(stratum_of, dtype=object)
+    by = config.by if config.stratify else ()
+    batches: dict[str, list[str]] = {}
     for st in sorted(strata_sizes):
-        in_st = stratum_arr == st
-        for split in ("test", "val"):
-            held = int(sizes[in_st & (group_split == split)].sum())
-            free = np.flatnonzero(in_st & (group_split == ""))
-            pick = _fill(sizes[free], keys[free], hashes[free], max(0, quotas[st][split] - held))
+        batches.setdefault(_bin_of(st, by) or f"\0{st}", []).append(st)
+    for split in ("test", "val"):
+        for batch in (batches[k] for k in sorted(batches)):
+            free_parts, quota_parts = [], []
+            for st in batch:
+                in_st = stratum_arr == st
+                held = int(sizes[in_st & (group_split == split)].sum())
+                free_parts.append(np.flatnonzero(in_st & (group_split == "")))
+                quota_parts.append(max(0, quotas[st][split] - held))
+            if len(batch) == 1:
+                free = free_parts[0]
+                pick = _fill(sizes[free], keys[free], hashes[free], quota_parts[0])
+            else:
+                free = np.concatenate(free_parts)
+                part = np.concatenate([np.full(len(f), k) for k, f in enumerate(free_parts)])
+                pick = _fill_joint(sizes[free], keys[free], hashes[free], part, np.array(quota_parts))
             group_split[free[pick]] = split
     group_split[group_split == ""] = "train"
 

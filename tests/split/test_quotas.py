@@ -25,8 +25,8 @@ def _worst(labels, split, n_test):
                for v in set(labels.tolist()))
 
 
-@pytest.mark.parametrize("n, test, ks_max", [(600, "0.2", None), (2000, "0.1", 0.05), (82_633, "1491", 0.05)])
-def test_every_category_and_stratum_within_one(n, test, ks_max):
+@pytest.mark.parametrize("n, test", [(600, "0.2"), (2000, "0.1"), (82_633, "1491")])
+def test_every_category_and_stratum_within_one(n, test):
     cols = synth_assets(n, seed=0)
     r = _split(cols, test)
     n_test = r.targets["test"]
@@ -36,13 +36,12 @@ def test_every_category_and_stratum_within_one(n, test, ks_max):
     assert _worst(r.stratum, r.split, n_test) < 1
     for stratum, quota in r.quotas.items():
         assert r.counts[stratum]["test"] == quota["test"], stratum
-    if ks_max is not None:
-        nj = cols["n_joints"]
-        assert ks_2samp(nj[r.split == "train"], nj[r.split == "test"]).statistic <= ks_max
+    nj = cols["n_joints"]
+    assert ks_2samp(nj[r.split == "train"], nj[r.split == "test"]).statistic <= 0.05
 
 
 def test_600_of_singletons_matches_the_joint_distribution():
-    # Groups of up to 5 in strata of ~30 assets make a 600-asset KS noisy; singletons alone are balanced.
+    # Without near-duplicate groups (the hard part at this size: a group of 5 is 4% of the test set).
     cols = synth_assets(600, seed=0)
     cols["group_id"] = cols["asset_id"].copy()
     r = _split(cols, "0.2")
