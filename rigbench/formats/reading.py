@@ -31,6 +31,8 @@ _TABLE: dict[str, tuple[str, str]] = {
     ".usda": ("usd", "usd.read"),
     ".usdc": ("usd", "usd.read"),
     ".usdz": ("usd", "usd.read"),
+    ".pmx": ("mmd", "mmd"),
+    ".pmd": ("mmd", "mmd"),
 }
 _FORMATS = {fmt: module for fmt, module in _TABLE.values()}
 
