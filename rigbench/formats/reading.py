@@ -33,6 +33,7 @@ _TABLE: dict[str, tuple[str, str]] = {
     ".usdz": ("usd", "usd.read"),
     ".pmx": ("mmd", "mmd"),
     ".pmd": ("mmd", "mmd"),
+    ".dae": ("collada", "collada"),
 }
 _FORMATS = {fmt: module for fmt, module in _TABLE.values()}
 
