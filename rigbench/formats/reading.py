@@ -34,6 +34,7 @@ _TABLE: dict[str, tuple[str, str]] = {
     ".pmx": ("mmd", "mmd"),
     ".pmd": ("mmd", "mmd"),
     ".dae": ("collada", "collada"),
+    ".blend": ("blend", "blend.read"),
 }
 _FORMATS = {fmt: module for fmt, module in _TABLE.values()}
 
