@@ -1,7 +1,7 @@
 """Blender objects, armatures and the scene unit, read from a parsed ``BlendFile``.
 
-World matrices: the saved ``obmat`` where the DNA has one (before 4.2);
-otherwise rebuilt the way Blender does without constraints or animation:
+World matrices: the saved ``obmat`` where the DNA has one (before 4.2) and
+the object does not hang on a bone; otherwise rebuilt the way Blender does without constraints or animation:
 ``parent_world @ parentinv @ T(loc + dloc) R(rot, drot) S(size * dscale)``,
 with a bone parent's rest matrix (moved to the bone's tail) between the
 parent and ``parentinv`` for parent type BONE. Blender stores ``float[4][4]``
@@ -78,16 +78,18 @@ def _world(bf: BlendFile, obs: dict[int, Obj], ob: Obj, depth: int) -> np.ndarra
         return ob.world
     if depth > len(obs):
         raise CorruptFileError(None, f"object parents form a cycle (through {ob.name!r})")
-    if bf.has("Object", "obmat"):
+    parent = obs.get(ob.parent)
+    on_bone = ob.partype == PARBONE and parent is not None and parent.type == OB_ARMATURE
+    # A saved obmat is the pose at save time; a bone child is rebuilt on the bone's rest pose instead.
+    if bf.has("Object", "obmat") and not on_bone:
         ob.world = _mat(bf, "Object", ob.offset, "obmat")
         return ob.world
     local = _local(bf, ob.offset)
-    parent = obs.get(ob.parent)
     if parent is None:
         ob.world = local
         return local
     pw = _world(bf, obs, parent, depth + 1)
-    if ob.partype == PARBONE and parent.type == OB_ARMATURE and parent.data is not None:
+    if on_bone and parent.data is not None:
         bone = next((bn for bn in bones_of(bf, parent.data) if bn.name == ob.parbone), None)
         if bone is not None:
             tip = bone.arm_mat.copy()
