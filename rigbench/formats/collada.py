@@ -113,11 +113,11 @@ class _Dae:
     def asset(self, path: Path, asset_id: str) -> RiggedAsset:
         scene = self.scene_nodes()
         parent_of: dict[ET.Element, ET.Element | None] = {}
-        stack = [(n, None) for n in scene.findall("node")]
-        while stack:
+        stack = [(n, None) for n in reversed(scene.findall("node"))]
+        while stack:  # document order, so that meshes combine in the file's order
             node, parent = stack.pop()
             parent_of[node] = parent
-            stack.extend((c, node) for c in node.findall("node"))
+            stack.extend((c, node) for c in reversed(node.findall("node")))
         instances = [(n, ic) for n in parent_of for ic in n.findall("instance_controller")]
         skins = [(n, ic, self.ref(ic.get("url"), "controller").find("skin")) for n, ic in instances]
         skins = [s for s in skins if s[2] is not None]
@@ -185,7 +185,8 @@ class _Dae:
             by_sid.setdefault(n.get("sid"), n)
         by_id = {n.get("id"): n for n in parent_of}
         by_name = {n.get("name"): n for n in parent_of}
-        nodes = [by_sid.get(j) or by_id.get(j) or by_name.get(j) for j in names]
+        # Not ``or``: an Element without children is falsy.
+        nodes = [next((t[j] for t in (by_sid, by_id, by_name) if t.get(j) is not None), None) for j in names]
         return names, nodes, ibm
 
     def mesh(self, url: str | None) -> tuple[np.ndarray, np.ndarray]:
