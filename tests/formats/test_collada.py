@@ -76,8 +76,8 @@ def test_two_meshes_one_skeleton_combine(tmp_path):
     assert a.vertices.shape == (8, 3) and a.faces.shape == (4, 3)  # two quads, fan-triangulated
     np.testing.assert_allclose(a.vertices[6], [0.06, 0, -0.01])  # instance node's translate is not applied
     dense = a.skin.dense(8, 3)
-    np.testing.assert_allclose(dense[:4], [[1, 0, 0], [1, 0, 0.5], [0, 0, 0.5], [0, 0, 1]])  # -1 joint dropped
-    np.testing.assert_allclose(dense[4:], [[0, 1, 0], [0, 1, 0.5], [0, 0, 0.5], [0, 0, 1]])
+    np.testing.assert_allclose(dense[:4], [[1, 0, 0], [0.5, 0, 0.5], [0, 0, 1], [0.25, 0, 0]])  # -1 joint dropped
+    np.testing.assert_allclose(dense[4:], [[0, 1, 0], [0, 0.5, 0.5], [0, 0, 1], [0, 0.25, 0]])
 
 
 def test_two_skeletons_one_asset_flagged(tmp_path):

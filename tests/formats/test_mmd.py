@@ -57,7 +57,7 @@ def test_pmx_weights_bones_and_frame(tmp_path):
     p.write_bytes(pmx())
     a = rigbench.load(p)[0]
     sk = a.skeleton
-    assert set(sk.names) == {"センター", "上半身", "首", "頭", "左足ＩＫ", "__root__"}  # IK tree joined: pruning decides
+    assert set(sk.names) == {"センター", "上半身", "首", "頭", "左足ＩＫ", "__root__"}  # pruning decides
     assert a.n_trees == 2
     k = {n: i for i, n in enumerate(sk.names)}
     np.testing.assert_allclose(sk.joints[k["首"]], [0, 15 * 0.08, -2 * 0.08])
