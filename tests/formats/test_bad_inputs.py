@@ -28,6 +28,10 @@ SOURCES = [
     "khronos/RiggedSimple.glb",
     "openusd/testUsdImagingGLUsdSkel__arm.usda",
     "usd-wg/RiggedSimple.usdz",
+    "longtail/blend/quaternius__P90.blend",
+    "longtail/blend/vrm-addon__poselib_position_pose.blend",  # gzip-compressed
+    "longtail/pmx/babylon-mmd__matcap_sample.pmx",
+    "longtail/dae/assimp__library_animation_clips.dae",
 ]
 CUTS = 10
 # Compressed glTF (Draco from the corpus; meshopt written here) and archives
@@ -53,7 +57,7 @@ def make_cases(tmp: Path) -> list[Path]:
             p = tmp / f"cut{k}_{name}"
             p.write_bytes(data[:cut])
             cases.append(p)
-    for ext in (".fbx", ".glb", ".gltf", ".usda", ".usdc", ".usdz", ".vrm"):
+    for ext in (".fbx", ".glb", ".gltf", ".usda", ".usdc", ".usdz", ".vrm", ".blend", ".pmx", ".pmd", ".dae"):
         p = tmp / f"random{ext}"
         p.write_bytes(rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
         cases.append(p)
@@ -62,7 +66,11 @@ def make_cases(tmp: Path) -> list[Path]:
         cases.append(p)
     # Wrong extension: real files of one format named as another.
     for rel, ext in (("khronos/RiggedSimple.glb", ".fbx"), ("ufbx/maya_game_sausage_7500_binary.fbx", ".glb"),
-                     ("openusd/testUsdImagingGLUsdSkel__arm.usda", ".gltf"), ("khronos/RiggedSimple.glb", ".usdc")):
+                     ("openusd/testUsdImagingGLUsdSkel__arm.usda", ".gltf"), ("khronos/RiggedSimple.glb", ".usdc"),
+                     ("khronos/RiggedSimple.glb", ".blend"), ("ufbx/maya_game_sausage_7500_binary.fbx", ".pmx"),
+                     ("longtail/pmx/babylon-mmd__matcap_sample.pmx", ".pmd"),
+                     ("longtail/blend/quaternius__P90.blend", ".dae"),
+                     ("longtail/dae/assimp__box_nested_animation.dae", ".blend")):
         p = tmp / f"wrong_{Path(rel).stem}{ext}"
         p.write_bytes((CORPUS / rel).read_bytes())
         cases.append(p)
@@ -162,7 +170,8 @@ def test_bad_inputs_give_one_line_errors(corpus, tmp_path):
     assert "no such member" in by_name["missing.glb"].stderr
 
 
-@pytest.mark.parametrize("name", ["random.fbx", "random.glb", "random.usda", "empty.usdz"])
+@pytest.mark.parametrize("name", ["random.fbx", "random.glb", "random.usda", "empty.usdz", "random.blend", "random.pmx",
+                                  "random.pmd", "random.dae"])
 def test_bad_inputs_typed_in_process(tmp_path, name):
     p = tmp_path / name
     p.write_bytes(b"" if name.startswith("empty") else np.random.default_rng(1).bytes(2048))
