@@ -87,7 +87,7 @@ class Discovery:
 def sniff(head: bytes, name: str) -> tuple[str | None, str | None]:
     """(asset format, other kind) guessed from a file's first bytes.
 
-    Returns ("gltf" | "fbx" | "usd", None) for recognized asset content,
+    Returns ("gltf" | "fbx" | "usd" | "blend" | "mmd" | "collada", None) for recognized asset content,
     (None, "texture" | "archive") for recognized non-asset content, else
     (None, None). ``name`` disambiguates zip (USDZ vs archive).
     """
@@ -98,6 +98,10 @@ def sniff(head: bytes, name: str) -> tuple[str | None, str | None]:
         return "fbx", None
     if head.startswith(b"PXR-USDC") or head.startswith(b"#usda"):
         return "usd", None
+    if head.startswith(b"BLENDER"):
+        return "blend", None
+    if head.startswith((b"PMX ", b"Pmd")):
+        return "mmd", None
     if head.startswith(b"PK\x03\x04"):
         return ("usd", None) if lower.endswith(".usdz") else (None, "archive")
     text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
@@ -105,6 +109,8 @@ def sniff(head: bytes, name: str) -> tuple[str | None, str | None]:
         return "fbx", None
     if text.startswith(b"{") and b'"asset"' in head and lower.endswith((".gltf", ".vrm", ".glb", ".fbx")):
         return "gltf", None
+    if text.startswith(b"<") and b"<COLLADA" in head:
+        return "collada", None
     if head.startswith((b"\x89PNG", b"\xff\xd8\xff", b"GIF8", b"DDS ", b"\xabKTX")):
         return None, "texture"
     if head.startswith((b"\x1f\x8b", b"7z\xbc\xaf", b"Rar!", b"BZh", b"\xfd7zXZ", b"(\xb5/\xfd")) or (

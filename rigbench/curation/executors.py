@@ -40,7 +40,8 @@ _START_TIMEOUT = 120.0  # seconds a fresh worker may take to import rigbench and
 _PRELOAD = (
     "rigbench.curation.work", "rigbench.curation.filters", "rigbench.curation.sampling", "rigbench.curation.dedup",
     "rigbench.semantics.categories", "rigbench.formats.fbx.read", "rigbench.formats.gltf.read",
-    "rigbench.formats.rignet", "rigbench.formats.usd.read", "pxr.Usd", "pxr.UsdSkel",
+    "rigbench.formats.rignet", "rigbench.formats.usd.read", "rigbench.formats.blend.read", "rigbench.formats.mmd",
+    "rigbench.formats.collada", "pxr.Usd", "pxr.UsdSkel",
 )
 
 

@@ -39,12 +39,12 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
     """
     try:
         if data.startswith(b"PMX "):
-            fmt, parsed = "pmx", _Pmx(data).read()
+            parsed = _Pmx(data).read()
         elif data.startswith(b"Pmd"):
-            fmt, parsed = "pmd", _read_pmd(data)
+            parsed = _read_pmd(data)
         else:
             raise UnsupportedFormatError(None, "not an MMD model (no 'PMX ' or 'Pmd' signature)")
-        return [_asset(path, asset_id, fmt, *parsed)]
+        return [_asset(path, asset_id, *parsed)]
     except LoadError as err:
         if err.path is None:
             raise type(err)(path, err.reason) from err
@@ -53,7 +53,7 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         raise CorruptFileError(path, f"truncated MMD file ({err})") from err
 
 
-def _asset(path: Path, asset_id: str, fmt: str, names: list[str], parents: np.ndarray, bone_pos: np.ndarray,
+def _asset(path: Path, asset_id: str, names: list[str], parents: np.ndarray, bone_pos: np.ndarray,
            verts: np.ndarray, faces: np.ndarray, wv: np.ndarray, wb: np.ndarray, ww: np.ndarray,
            warnings: list[str]) -> RiggedAsset:
     if not names:
@@ -67,7 +67,7 @@ def _asset(path: Path, asset_id: str, fmt: str, names: list[str], parents: np.nd
         raise CorruptFileError(None, f"vertex weight on bone {int(wb[bad][0])}, out of range [0, {len(names)})")
     parents = np.where((parents >= 0) & (parents < len(names)), parents, -1)
     return assemble(
-        path, asset_id, fmt, names=names, parents=parents.tolist(), positions=bone_pos * _FLIP,
+        path, asset_id, "mmd", names=names, parents=parents.tolist(), positions=bone_pos * _FLIP,
         keep=np.ones(len(names), bool), vertices=verts * _FLIP, faces=faces[:, ::-1],
         weight_vertex=wv, weight_bone=wb, weight=ww, warnings=warnings,
     )
