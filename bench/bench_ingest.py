@@ -1,11 +1,12 @@
 """Ingest benchmark: files/s, MB/s and median per-file load time per format.
 
-Usage: python bench/bench_ingest.py [CORPUS_DIR] [--repeat N] [--no-longtail]
+Usage: python bench/bench_ingest.py [CORPUS_DIR] [--repeat N] [--formats fbx,blend,mmd,collada] [--no-longtail]
 
 Each file is loaded ``N`` times in this process (default 5) after one
 warm-up load that also pays each format library's import; the median of
 the repeats is that file's time. Files that fail to load are counted, not
-timed.
+timed. Every other format's per-MB speed is printed against the FBX
+loader's (target for the long-tail readers: within 2x, i.e. a ratio <= 2).
 
 Then, unless ``--no-longtail``: compressed glTF (the corpus's Draco samples,
 plus Draco and meshopt versions of the corpus GLBs when ``gltf-transform`` is
@@ -35,10 +36,13 @@ def main() -> None:
     ap.add_argument("corpus", nargs="?", default=str(Path(__file__).resolve().parents[2] / "shared" / "corpus"))
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-longtail", action="store_true", help="skip the compressed-glTF and archive section")
+    ap.add_argument("--formats", default="", help="comma-separated format names to time (default: all)")
     args = ap.parse_args()
     table = loaders()
+    wanted = {f for f in args.formats.split(",") if f}
     files = sorted(p for p in Path(args.corpus).rglob("*") if p.is_file()
-                   and any(p.name.lower().endswith(s) for s in table) and not p.name.lower().endswith(".obj"))
+                   and any(p.name.lower().endswith(s) and (not wanted or table[s] in wanted) for s in table)
+                   and not p.name.lower().endswith(".obj"))
     per_fmt: dict[str, list[tuple[float, int, Path]]] = defaultdict(list)
     failed: dict[str, int] = defaultdict(int)
     imports: dict[str, float] = {}
@@ -64,6 +68,11 @@ def main() -> None:
         slowest = max(rows)
         print(f"{fmt:8} {len(rows):5d} {failed[fmt]:6d} {len(rows) / total_s:8.1f} {total_mb / total_s:7.1f} "
               f"{1e3 * statistics.median(t for t, _, _ in rows):9.2f} {1e3 * slowest[0]:7.1f}  {slowest[2].name}")
+    speed = {fmt: sum(b for _, b, _ in rows) / 1e6 / sum(t for t, _, _ in rows) for fmt, rows in per_fmt.items()}
+    if "fbx" in speed:
+        for fmt in sorted(set(speed) - {"fbx"}):
+            print(f"{fmt:8} per-MB speed: {speed[fmt]:.2f} MB/s vs FBX {speed['fbx']:.2f} MB/s: "
+                  f"FBX is {speed['fbx'] / speed[fmt]:.2f}x as fast per MB (target <= 2)")
     quat = [t for t, _, p in per_fmt.get("fbx", []) if "quaternius" in str(p)]
     if quat:
         print(f"median Quaternius FBX load: {1e3 * statistics.median(quat):.2f} ms over {len(quat)} files "

@@ -20,6 +20,7 @@ import struct
 import zlib
 from bisect import bisect_right
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -64,8 +65,7 @@ class Field:
     size: int
 
 
-@dataclass(frozen=True)
-class Block:
+class Block(NamedTuple):
     """One file block: code, data offset and length in the file, old address, SDNA struct, count."""
 
     code: bytes
@@ -74,6 +74,47 @@ class Block:
     address: int
     sdna: int
     count: int
+
+
+class _Structs(dict):
+    """Struct name -> {field name: ``Field``}, each struct's fields worked out on first use.
+
+    A file describes ~900 structs and ~5,000 field names; a rig needs a
+    dozen of them, so the rest are never decoded.
+    """
+
+    def __init__(self, dna: BlendFile, index: dict[str, tuple[int, int]], shorts: list[int],
+                 names: list[bytes]) -> None:
+        super().__init__()
+        self._dna, self._index, self._shorts, self._names = dna, index, shorts, names
+
+    def __missing__(self, key: str) -> dict[str, Field]:
+        if key not in self._index:
+            raise KeyError(key)
+        at, n = self._index[key]
+        dna, fields, offset = self._dna, {}, 0
+        for k in range(n):
+            ft, fn = self._shorts[at + 2 * k], self._shorts[at + 2 * k + 1]
+            if not (0 <= ft < len(dna.types) and 0 <= fn < len(self._names)):
+                raise CorruptFileError(None, f"bad DNA1 block: struct {key!r} field {k} out of range")
+            name = self._names[fn].decode("latin-1")
+            pointer = name.startswith("*") or name.startswith("(*")
+            dims = tuple(int(x) for x in _ARRAY.findall(name))
+            count = 1
+            for x in dims:
+                count *= x
+            size = (dna.ptr if pointer else dna.type_sizes[ft]) * count
+            clean = name.lstrip("*(").split("[", 1)[0].split(")", 1)[0]
+            fields[clean] = Field(clean, offset, dna.types[ft], pointer, dims, size)
+            offset += size
+        self[key] = fields
+        return fields
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+    def __contains__(self, key) -> bool:
+        return dict.__contains__(self, key) or key in self._index
 
 
 class BlendFile:
@@ -88,40 +129,38 @@ class BlendFile:
             self.endian = "<" if raw[8:9] == b"v" else ">"
             self.version = _version(raw[9:12])
             head_fmt = f"{self.endian}4si{'Q' if self.ptr == 8 else 'I'}ii"
-            at, large = 12, False
+            at, order = 12, (0, 1, 2, 3, 4)
         elif raw[7:9].isdigit() and raw[9:10] == b"-":
             size, fmt_version = int(raw[7:9]), raw[10:12]
             if fmt_version != b"01" or raw[12:13] != b"v":
                 raise UnsupportedFeatureError(None, f"Blender file format {fmt_version!r} (01 is read)")
             self.ptr, self.endian, self.version = 8, "<", _version(raw[13:size])
-            head_fmt, at, large = "<4siQqq", size, True
+            head_fmt, at, order = "<4siQqq", size, (0, 3, 2, 1, 4)  # code, SDNA, address, length, count
         else:
             raise CorruptFileError(None, f"bad Blender header {raw[:17]!r}")
-        self.blocks: list[Block] = []
-        head = struct.Struct(head_fmt)
-        n = len(raw)
+        blocks: list[tuple] = []  # (code, offset, length, address, sdna, count), as ``Block`` fields
+        unpack, step, n = struct.Struct(head_fmt).unpack_from, struct.calcsize(head_fmt), len(raw)
+        i_len, i_addr, i_sdna, i_count = order[1], order[2], order[3], order[4]
         while True:
-            if at + head.size > n:
+            if at + step > n:
                 raise CorruptFileError(None, f"truncated .blend: block header at offset {at} (no ENDB)")
-            if large:
-                code, sdna, addr, length, count = head.unpack_from(raw, at)
-            else:
-                code, length, addr, sdna, count = head.unpack_from(raw, at)
-            at += head.size
-            if code == b"ENDB":
+            h = unpack(raw, at)
+            at += step
+            length = h[i_len]
+            if h[0] == b"ENDB":
                 break
             if length < 0 or at + length > n:
-                raise CorruptFileError(None, f"truncated .blend: block {code!r} of {length} bytes at offset {at}")
-            self.blocks.append(Block(code, at, length, addr, sdna, count))
+                raise CorruptFileError(None, f"truncated .blend: block {h[0]!r} of {length} bytes at offset {at}")
+            blocks.append((h[0], at, length, h[i_addr], h[i_sdna], h[i_count]))  # a plain tuple: fast
             at += length
-        dna = [b for b in self.blocks if b.code == b"DNA1"]
-        if not dna:
+        self._raw_blocks = blocks
+        dna = next((b for b in blocks if b[0] == b"DNA1"), None)
+        if dna is None:
             raise CorruptFileError(None, "no DNA1 block (the struct descriptions)")
-        self._read_dna(dna[0])
-        data_blocks = sorted((b for b in self.blocks if b.address), key=lambda b: b.address)
-        self._starts = [b.address for b in data_blocks]
-        self._sorted = data_blocks
-        self.by_address = {b.address: b for b in data_blocks}
+        self._read_dna(Block(*dna))
+        self._by_address = {b[3]: b for b in blocks if b[3]}
+        self._sorted: list[Block] | None = None  # for pointers into a block's middle, built on first need
+        self._starts: list[int] = []
 
     # -- the SDNA ---------------------------------------------------------
     def _read_dna(self, block: Block) -> None:
@@ -138,15 +177,16 @@ class BlendFile:
                 raise CorruptFileError(None, f"bad DNA1 block: {t!r} expected at offset {at}")
             at += 4
 
-        def strings() -> list[str]:
+        def strings() -> list[bytes]:
             nonlocal at
             (count,) = struct.unpack_from(e + "i", d, at)
             at += 4
-            out = []
-            for _ in range(count):
-                stop = d.index(b"\0", at, end)
-                out.append(d[at:stop].decode("latin-1"))
-                at = stop + 1
+            if count < 0 or count > end - at:
+                raise CorruptFileError(None, f"bad DNA1 block: {count} strings")
+            out = d[at:end].split(b"\0", count)[:count]
+            if len(out) < count:
+                raise CorruptFileError(None, "bad DNA1 block: truncated string table")
+            at += sum(map(len, out)) + count
             at = align()
             return out
 
@@ -154,36 +194,29 @@ class BlendFile:
         tag(b"NAME")
         names = strings()
         tag(b"TYPE")
-        types = strings()
+        self.types = [t.decode("latin-1") for t in strings()]
         tag(b"TLEN")
-        tlen = struct.unpack_from(f"{e}{len(types)}h", d, at)
-        at += 2 * len(types)
+        self.type_sizes = list(struct.unpack_from(f"{e}{len(self.types)}h", d, at))
+        at += 2 * len(self.types)
         at = align()
         tag(b"STRC")
         (n_structs,) = struct.unpack_from(e + "i", d, at)
         at += 4
+        shorts = np.frombuffer(d, np.dtype(e + "i2"), (end - at) // 2, at).tolist()
+        index: dict[str, tuple[int, int]] = {}
         self.struct_names: list[str] = []
-        self.structs: dict[str, dict[str, Field]] = {}
-        self.sizes = dict(zip(types, tlen))
+        k = 0
         for _ in range(n_structs):
-            t, n_fields = struct.unpack_from(e + "hh", d, at)
-            at += 4
-            raw = struct.unpack_from(f"{e}{2 * n_fields}h", d, at)
-            at += 4 * n_fields
-            fields, offset = {}, 0
-            for ft, fn in zip(raw[0::2], raw[1::2]):
-                name = names[fn]
-                pointer = name.startswith("*") or name.startswith("(*")
-                dims = tuple(int(x) for x in _ARRAY.findall(name))
-                base = 1
-                for x in dims:
-                    base *= x
-                size = (self.ptr if pointer else tlen[ft]) * base
-                clean = name.lstrip("*(").split("[", 1)[0].split(")", 1)[0]
-                fields[clean] = Field(clean, offset, types[ft], pointer, dims, size)
-                offset += size
-            self.struct_names.append(types[t])
-            self.structs[types[t]] = fields
+            if k + 2 > len(shorts):
+                raise CorruptFileError(None, "bad DNA1 block: truncated struct table")
+            t, n_fields = shorts[k], shorts[k + 1]
+            if not 0 <= t < len(self.types) or n_fields < 0 or k + 2 + 2 * n_fields > len(shorts):
+                raise CorruptFileError(None, f"bad DNA1 block: struct type {t} with {n_fields} fields")
+            self.struct_names.append(self.types[t])
+            index[self.types[t]] = (k + 2, n_fields)
+            k += 2 + 2 * n_fields
+        self.sizes = dict(zip(self.types, self.type_sizes))
+        self.structs = _Structs(self, index, shorts, names)
 
     # -- reading ----------------------------------------------------------
     def struct_of(self, block: Block) -> str:
@@ -233,9 +266,12 @@ class BlendFile:
         """(block, byte offset in the file) an old address points at; None for null or unknown."""
         if not address:
             return None
-        b = self.by_address.get(address)
-        if b is not None:
-            return b, b.offset
+        t = self._by_address.get(address)
+        if t is not None:
+            return Block(*t), t[1]
+        if self._sorted is None:
+            self._sorted = sorted((Block(*t) for t in self._by_address.values()), key=lambda blk: blk.address)
+            self._starts = [blk.address for blk in self._sorted]
         k = bisect_right(self._starts, address) - 1
         if k >= 0:
             b = self._sorted[k]
@@ -249,7 +285,7 @@ class BlendFile:
         first = self.get("ListBase", lb, "first")
         out, seen = [], set()
         item = self.resolve(first)
-        while item is not None and item[1] not in seen and len(out) <= len(self.blocks):
+        while item is not None and item[1] not in seen and len(out) <= len(self._raw_blocks):
             seen.add(item[1])
             out.append(item)
             item = self.resolve(struct.unpack_from(self.endian + ("Q" if self.ptr == 8 else "I"), self.data,
@@ -291,7 +327,11 @@ class BlendFile:
 
     def of_code(self, code: bytes) -> list[Block]:
         code = code.ljust(4, b"\0")
-        return [b for b in self.blocks if b.code == code]
+        return [Block(*b) for b in self._raw_blocks if b[0] == code]
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self._raw_blocks)
 
 
 _CODES = {"char": "b", "uchar": "B", "short": "h", "ushort": "H", "int": "i", "uint": "I", "float": "f",

@@ -154,7 +154,7 @@ def bones_of(bf: BlendFile, armature: int) -> list[Bone]:
     seen = set()
     while stack:
         off, parent = stack.pop()
-        if off in seen or len(out) > len(bf.blocks):
+        if off in seen or len(out) > bf.n_blocks:
             raise CorruptFileError(None, "armature bone lists form a cycle")
         seen.add(off)
         out.append(Bone(bf.name("Bone", off), parent, np.asarray(bf.get("Bone", off, "arm_head"), np.float64),
