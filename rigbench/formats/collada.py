@@ -1,6 +1,6 @@
 """COLLADA 1.4/1.5 (``.dae``): skin controllers to a bind-pose ``RiggedAsset``.
 
-Own reader on the standard library's XML parser (docs/formats.md). For each
+Own reader on the standard library's XML parser (docs/record.md). For each
 ``<instance_controller>`` of the scene whose controller is a ``<skin>``:
 joint bind position = translation of inv(INV_BIND_MATRIX) (a skin maps
 bind-shape vertices through JointWorld x IBM x BSM, so at bind JointWorld =

@@ -1,6 +1,6 @@
 """MikuMikuDance models (``.pmx`` 2.0/2.1, ``.pmd``): vertices, faces, weights and bones.
 
-Read from the public PMX 2.0/2.1 and PMD layouts (docs/formats.md). MMD is
+Read from the public PMX 2.0/2.1 and PMD layouts (docs/record.md). MMD is
 left-handed, Y up, 1 unit = 0.08 m: ``(x, y, z) -> (0.08x, 0.08y, -0.08z)``,
 and triangle winding is reversed with the handedness. Weights: BDEF1/2/4 as
 stored, SDEF as its BDEF2 part, QDEF as its BDEF4 part (their linear

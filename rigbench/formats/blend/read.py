@@ -1,6 +1,6 @@
 """Blender ``.blend`` loader, without Blender: armatures that deform meshes to one ``RiggedAsset``.
 
-Rule (docs/formats.md, the bpy golden's): an armature deforms a mesh object
+Rule (docs/record.md, the bpy golden's): an armature deforms a mesh object
 through an Armature modifier pointing at it, or as the mesh's parent with
 parent type ARMATURE. Joints = bones with ``use_deform`` that carry a
 vertex-group weight > 0 on a mesh deformed by that armature, plus their
