@@ -28,6 +28,7 @@ _SINT = {1: "i1", 2: "<i2", 4: "<i4"}  # bone/texture/material indices (-1: none
 _UINT = {1: "u1", 2: "<u2", 4: "<i4"}  # vertex indices
 # PMX weight deform type -> (bone indices, stored weights, extra floats after them).
 _DEFORM = {0: (1, 0, 0), 1: (2, 1, 0), 2: (4, 4, 0), 3: (2, 1, 9), 4: (4, 4, 0)}
+_KIND_NAMES = {0: "BDEF1", 1: "BDEF2", 2: "BDEF4", 3: "SDEF", 4: "QDEF"}
 
 
 def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
@@ -128,7 +129,8 @@ class _Pmx:
         for _ in range(self.count("material")):
             self._skip_material()
         names, parents, pos = self._bones()
-        warnings = [f"PMX {version:g} ({self.encoding}), weight types {types}"]
+        kinds = ", ".join(f"{_KIND_NAMES[t]} {n}" for t, n in sorted(types.items()))
+        warnings = [f"PMX {version:.1f} ({self.encoding}); vertex weights: {kinds or 'none'}"]
         return names, parents, pos, verts, faces, wv, wb, ww, warnings
 
     def _vertices(self, n_uv4: int):
