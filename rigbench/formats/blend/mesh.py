@@ -4,8 +4,9 @@ Layouts read (chosen by what the file's DNA and layers hold, not by version):
 - positions: ``MVert.co`` (``Mesh.mvert`` or a CD_MVERT layer, before 3.5),
   the ``position`` float3 attribute (a CustomData layer, 3.5+), or the
   ``position`` entry of ``Mesh.attribute_storage`` (5.0);
-- polygons: ``MPoly`` + ``MLoop.v`` (before 3.6), or
-  ``Mesh.poly_offset_indices`` + the ``.corner_vert`` int attribute (3.6+);
+- polygons: ``MPoly`` + ``MLoop.v`` (2.63 to 3.5),
+  ``Mesh.poly_offset_indices`` + the ``.corner_vert`` int attribute (3.6+),
+  or the legacy ``MFace`` list when a mesh has no polygons (before 2.63);
 - weights: ``MDeformVert``/``MDeformWeight`` (``Mesh.dvert`` or a
   CD_MDEFORMVERT layer), indexing the vertex groups on the mesh
   (``vertex_group_names``, 3.0+) or on the object (``defbase``, before).
@@ -111,7 +112,7 @@ def read_mesh(bf: BlendFile, mesh: int, label: str) -> MeshData:
 
 def _faces(bf: BlendFile, mesh: int, label: str, nv: int, npoly: int, ldata, pdata) -> np.ndarray:
     if not npoly:
-        return np.zeros((0, 3), np.int64)
+        return _tessfaces(bf, mesh, label, nv)
     nloop = bf.get("Mesh", mesh, "totloop") if bf.has("Mesh", "totloop") else bf.get("Mesh", mesh, "corners_num")
     offsets_ptr = bf.get("Mesh", mesh, "poly_offset_indices") if bf.has("Mesh", "poly_offset_indices") else 0
     if offsets_ptr:
@@ -147,6 +148,20 @@ def _faces(bf: BlendFile, mesh: int, label: str, nv: int, npoly: int, ldata, pda
     first = np.repeat(offsets[:-1], n_tri)
     k = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
     return np.stack([corner[first], corner[first + k + 1], corner[first + k + 2]], axis=1)
+
+
+def _tessfaces(bf: BlendFile, mesh: int, label: str, nv: int) -> np.ndarray:
+    """Triangles of the legacy ``MFace`` list (files saved before 2.63 have no polygons)."""
+    nface = bf.get("Mesh", mesh, "totface") if bf.has("Mesh", "totface") else 0
+    hit = bf.resolve(bf.get("Mesh", mesh, "mface")) if nface > 0 and bf.has("Mesh", "mface") else None
+    if hit is None:
+        return np.zeros((0, 3), np.int64)
+    rec = bf.records("MFace", hit[1], nface)
+    v = np.stack([rec[k].astype(np.int64) for k in ("v1", "v2", "v3", "v4")], axis=1)
+    if v.max() >= nv:
+        raise CorruptFileError(None, f"mesh {label!r}: face vertex index out of range [0, {nv})")
+    quads = v[v[:, 3] != 0]  # v4 == 0 marks a triangle
+    return np.concatenate([v[:, :3], quads[:, [0, 2, 3]]])
 
 
 def _weights(bf: BlendFile, mesh: int, label: str, nv: int, vdata):
