@@ -143,6 +143,8 @@ class BlendFile:
         i_len, i_addr, i_sdna, i_count = order[1], order[2], order[3], order[4]
         while True:
             if at + step > n:
+                if raw[at:at + 4] == b"ENDB":  # a short final ENDB header, as some writers end the file
+                    break
                 raise CorruptFileError(None, f"truncated .blend: block header at offset {at} (no ENDB)")
             h = unpack(raw, at)
             at += step
