@@ -23,6 +23,7 @@ OB_MESH, OB_ARMATURE = 1, 25
 PAROBJECT, PARSKEL, PARBONE = 0, 4, 7
 BONE_NO_DEFORM = 1 << 22
 MOD_ARMATURE = 8
+# ``partype`` keeps the parent type in its low 4 bits (PARTYPE); higher bits are flags (PARSLOW).
 
 
 @dataclass
@@ -62,7 +63,7 @@ def objects(bf: BlendFile) -> dict[int, Obj]:
         o = b.offset
         data = bf.resolve(bf.get("Object", o, "data"))
         ob = Obj(b.address, o, bf.name("ID", bf.get("Object", o, "id"))[2:], bf.get("Object", o, "type"),
-                 None if data is None else data[1], bf.get("Object", o, "parent"), bf.get("Object", o, "partype"),
+                 None if data is None else data[1], bf.get("Object", o, "parent"), bf.get("Object", o, "partype") & 15,
                  bf.name("Object", o, "parsubstr"))
         for _, mo in bf.listbase("Object", o, "modifiers"):
             if bf.get("ModifierData", mo, "type") == MOD_ARMATURE:
