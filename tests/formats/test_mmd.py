@@ -105,3 +105,16 @@ def test_pmd(tmp_path):
 def test_bone_only_pmx_is_empty(corpus):
     with pytest.raises(EmptyAssetError, match="bone-only"):
         rigbench.load(corpus / "longtail" / "pmx" / "babylon-mmd__bone_flag_test.pmx")
+
+
+def test_ik_bones_go_by_curation_pruning(tmp_path):
+    """The IK bone weights nothing: pruning drops its tree and the join root, leaving one tree."""
+    from rigbench.curation.filters.prune import control_joints, drop_joints
+
+    p = tmp_path / "m.pmx"
+    p.write_bytes(pmx())
+    a = rigbench.load(p)[0]
+    sk = a.skeleton
+    weight = np.bincount(a.skin.joint, weights=a.skin.weight, minlength=sk.n_joints)
+    pruned = drop_joints(a, control_joints(sk.parents, weight), "pruned")
+    assert pruned.n_trees == 1 and set(pruned.skeleton.names) == {"センター", "上半身", "首", "頭"}
