@@ -191,9 +191,13 @@ class _Dae:
 
     def mesh(self, url: str | None) -> tuple[np.ndarray, np.ndarray]:
         """((V, 3) positions, (F, 3) triangles) of a ``<geometry><mesh>``."""
-        mesh = self.ref(url, "skin source geometry").find("mesh")
+        src = self.ref(url, "skin source geometry")
+        morph = src.find("morph") if src.tag == "controller" else None
+        if morph is not None:  # a skinned morph: its base mesh is the bind shape
+            src = self.ref(morph.get("source"), "morph source geometry")
+        mesh = src.find("mesh")
         if mesh is None:
-            raise CorruptFileError(None, f"skin source {url!r} is not a <geometry><mesh> (morph sources are not read)")
+            raise CorruptFileError(None, f"skin source {url!r} is not a <geometry><mesh> or a morph of one")
         pos_url = next((i.get("source") for i in mesh.findall("vertices/input") if i.get("semantic") == "POSITION"),
                        None)
         pos, stride = self.source(pos_url, "mesh POSITION source")

@@ -94,6 +94,16 @@ def test_two_skeletons_one_asset_flagged(tmp_path):
     np.testing.assert_allclose(a.skeleton.joints[list(a.skeleton.names).index("OSpine")], [3, 2, 0])
 
 
+def test_skinned_morph_uses_its_base_mesh(tmp_path):
+    morph = '<controller id="mo"><morph source="#g1" method="NORMALIZED"/></controller>'
+    doc = document("Y_UP", 1, geometry("g1", 0), morph + controller("c1", "mo", ["hip"], [ibm(0, 1, 0)]),
+                   SKELETON + '<node id="m1"><instance_controller url="#c1"/></node>')
+    p = tmp_path / "m.dae"
+    p.write_text(doc)
+    a = rigbench.load(p)[0]
+    assert a.vertices.shape == (4, 3) and a.skeleton.names == ("Hip",)
+
+
 @pytest.mark.parametrize(("text", "error", "match"), [
     ("<COLLADA><asset/></COLLADA>", EmptyAssetError, "no visual scene"),
     ("<COLLADA><library_visual_scenes><visual_scene/></library_visual_scenes></COLLADA>", EmptyAssetError, "no skin"),
