@@ -137,24 +137,27 @@ class _Pmx:
         n = self.count("vertex")
         fixed = 32 + 16 * n_uv4  # position, normal, uv, additional vec4s
         bs = self.bsize
-        size = {t: bi * bs + 4 * (nw + extra) for t, (bi, nw, extra) in _DEFORM.items()}
-        starts = np.empty(n, np.int64)
-        kinds = np.empty(n, np.int64)
-        data, at = self.data, self.at
+        step = [-1] * 256  # weight type byte -> the vertex record's whole size
+        for t, (bi, nw, extra) in _DEFORM.items():
+            step[t] = fixed + 1 + bi * bs + 4 * (nw + extra) + 4
+        data, at, end = self.data, self.at, len(self.data)
         # The weight block's size depends on its type byte: one pass finds
         # every vertex's offset, then numpy gathers each type at once.
+        starts, kinds = [], []
+        add_start, add_kind = starts.append, kinds.append
         for k in range(n):
-            starts[k] = at
-            t = data[at + fixed] if at + fixed < len(data) else 255
-            if t not in size:
+            t = data[at + fixed] if at + fixed < end else 255
+            size = step[t]
+            if size < 0:
                 raise CorruptFileError(None, f"vertex {k}: weight type {t} (0-4 are defined) or truncated")
-            kinds[k] = t
-            at += fixed + 1 + size[t] + 4
-        if at > len(data):
+            add_start(at)
+            add_kind(t)
+            at += size
+        if at > end:
             raise CorruptFileError(None, "truncated PMX file inside the vertex list")
         self.at = at
-        buf = np.frombuffer(data, np.uint8)
-        pos = _gather(buf, starts, 12).view("<f4").reshape(n, 3).astype(np.float64)
+        starts, kinds = np.array(starts, np.int64), np.array(kinds, np.int64)
+        pos = _gather(data, starts, "<f4", 3).astype(np.float64)
         wv, wb, ww = [], [], []
         types = {}
         for t, (bi, nw, _) in _DEFORM.items():
@@ -163,11 +166,11 @@ class _Pmx:
                 continue
             types[t] = len(sel)
             base = starts[sel] + fixed + 1
-            idx = _gather(buf, base, bi * bs).view(_SINT[bs]).reshape(-1, bi).astype(np.int64)
+            idx = _gather(data, base, _SINT[bs], bi).astype(np.int64)
             if t == 0:
                 w = np.ones((len(sel), 1))
             else:
-                w = _gather(buf, base + bi * bs, 4 * nw).view("<f4").reshape(-1, nw).astype(np.float64)
+                w = _gather(data, base + bi * bs, "<f4", nw).astype(np.float64)
             if t in (1, 3):  # BDEF2 and SDEF store the first bone's weight only
                 w = np.concatenate([w, 1.0 - w], axis=1)
             wv.append(np.repeat(sel, bi))
@@ -215,9 +218,18 @@ class _Pmx:
         return names, parents, pos
 
 
-def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    """(N, width) uint8 rows of ``buf`` starting at ``starts`` (contiguous copy)."""
-    return np.ascontiguousarray(buf[starts[:, None] + np.arange(width)])
+def _gather(data: bytes, starts: np.ndarray, dtype: str, count: int) -> np.ndarray:
+    """(N, count) values of ``dtype`` read at byte offsets ``starts`` (any alignment)."""
+    dt = np.dtype(dtype)
+    w = dt.itemsize
+    out = np.empty((len(starts), count), dt)
+    # One view of the bytes per alignment, so that each read is a plain index.
+    for a in range(w):
+        sel = np.flatnonzero(starts % w == a)
+        if len(sel):
+            view = np.frombuffer(data, dt, (len(data) - a) // w, a)
+            out[sel] = view[((starts[sel] - a) // w)[:, None] + np.arange(count)]
+    return out
 
 
 def _read_pmd(data: bytes):
