@@ -45,13 +45,17 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
 def _floats(el: ET.Element | None, what: str) -> np.ndarray:
     if el is None:
         raise CorruptFileError(None, f"missing {what}")
-    text = el.text or ""
+    text = (el.text or "").strip()
+    if not text:
+        return np.zeros(0)
+    # numpy's text parser is the fast one; it only warns when it stops at
+    # something that is not a number, so that warning is made an error.
     with _warnings.catch_warnings():
-        _warnings.simplefilter("ignore", DeprecationWarning)
-        out = np.fromstring(text, dtype=np.float64, sep=" ")  # text mode: the fast parser
-    if len(out) != len(text.split()):
-        raise CorruptFileError(None, f"{what} holds text that is not numbers")
-    return out
+        _warnings.simplefilter("error", DeprecationWarning)
+        try:
+            return np.fromstring(text, dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning) as err:
+            raise CorruptFileError(None, f"{what} holds text that is not numbers") from err
 
 
 def _ints(el: ET.Element | None, what: str) -> np.ndarray:
@@ -204,7 +208,7 @@ class _Dae:
         if isinstance(pos, list) or stride < 3 or len(pos) % stride:
             raise CorruptFileError(None, "mesh positions are not 3D floats")
         v = pos.reshape(-1, stride)[:, :3]
-        tris = []
+        corners, counts_all = [], []
         for prim in mesh:
             if prim.tag not in ("triangles", "polylist", "polygons"):
                 continue
@@ -229,8 +233,13 @@ class _Dae:
                     counts = _ints(prim.find("vcount"), "<polylist><vcount>")
                 else:
                     counts = np.array([len(corner)])
-                tris.append(_fan(corner, counts))
-        f = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
+                if int(counts.sum()) != len(corner) or (counts < 0).any():
+                    raise CorruptFileError(None, f"<{prim.tag}> polygon counts sum to {int(counts.sum())}, "
+                                                 f"not its {len(corner)} corners")
+                corners.append(corner)
+                counts_all.append(counts)
+        # All primitives (one per material, often dozens) triangulated at once.
+        f = _fan(np.concatenate(corners), np.concatenate(counts_all)) if corners else np.zeros((0, 3), np.int64)
         if len(f) and (f.min() < 0 or f.max() >= len(v)):
             raise CorruptFileError(None, f"face index out of range [0, {len(v)})")
         return v, f
