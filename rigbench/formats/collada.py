@@ -42,27 +42,29 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         raise
 
 
-def _floats(el: ET.Element | None, what: str) -> np.ndarray:
+def _numbers(el: ET.Element | None, what: str, dtype) -> np.ndarray:
     if el is None:
         raise CorruptFileError(None, f"missing {what}")
     text = (el.text or "").strip()
     if not text:
-        return np.zeros(0)
+        return np.zeros(0, dtype)
     # numpy's text parser is the fast one; it only warns when it stops at
     # something that is not a number, so that warning is made an error.
     with _warnings.catch_warnings():
         _warnings.simplefilter("error", DeprecationWarning)
         try:
-            return np.fromstring(text, dtype=np.float64, sep=" ")
+            return np.fromstring(text, dtype=dtype, sep=" ")
         except (ValueError, DeprecationWarning) as err:
-            raise CorruptFileError(None, f"{what} holds text that is not numbers") from err
+            kind = "integers" if dtype is np.int64 else "numbers"
+            raise CorruptFileError(None, f"{what} holds text that is not {kind}") from err
+
+
+def _floats(el: ET.Element | None, what: str) -> np.ndarray:
+    return _numbers(el, what, np.float64)
 
 
 def _ints(el: ET.Element | None, what: str) -> np.ndarray:
-    out = _floats(el, what)
-    if len(out) and (out != np.round(out)).any():
-        raise CorruptFileError(None, f"{what} holds non-integers")
-    return out.astype(np.int64)
+    return _numbers(el, what, np.int64)
 
 
 class _Dae:
