@@ -123,7 +123,9 @@ class _Dae:
         while stack:  # document order, so that meshes combine in the file's order
             node, parent = stack.pop()
             parent_of[node] = parent
-            stack.extend((c, node) for c in reversed(node.findall("node")))
+            kids = node.findall("node") + [k for k in (self.ids.get((i.get("url") or "").lstrip("#"))
+                                                       for i in node.findall("instance_node")) if k is not None]
+            stack.extend((c, node) for c in reversed(kids) if c not in parent_of)  # a library node is placed once
         instances = [(n, ic) for n in parent_of for ic in n.findall("instance_controller")]
         skins = [(n, ic, self.ref(ic.get("url"), "controller").find("skin")) for n, ic in instances]
         skins = [s for s in skins if s[2] is not None]

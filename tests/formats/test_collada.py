@@ -94,6 +94,17 @@ def test_two_skeletons_one_asset_flagged(tmp_path):
     np.testing.assert_allclose(a.skeleton.joints[list(a.skeleton.names).index("OSpine")], [3, 2, 0])
 
 
+def test_skeleton_in_library_nodes(tmp_path):
+    doc = document("Y_UP", 1, geometry("g1", 0), controller("c1", "g1", ["hip", "spine"], [ibm(0, 1, 0), ibm(0, 2, 0)]),
+                   '<node id="top" name="Top"><instance_node url="#Arm"/></node>'
+                   '<node id="m1"><instance_controller url="#c1"/></node>')
+    doc = doc.replace("<library_visual_scenes>", f"<library_nodes>{SKELETON}</library_nodes><library_visual_scenes>")
+    p = tmp_path / "n.dae"
+    p.write_text(doc)
+    sk = rigbench.load(p)[0].skeleton
+    assert sk.names == ("Hip", "Spine") and sk.parents.tolist() == [-1, 0]
+
+
 def test_skinned_morph_uses_its_base_mesh(tmp_path):
     morph = '<controller id="mo"><morph source="#g1" method="NORMALIZED"/></controller>'
     doc = document("Y_UP", 1, geometry("g1", 0), morph + controller("c1", "mo", ["hip"], [ibm(0, 1, 0)]),
