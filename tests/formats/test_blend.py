@@ -65,7 +65,7 @@ def test_rebuilt_world_matrices_equal_saved_ones(corpus):
 def test_bone_parented_meshes_are_rigid_parts(corpus):
     a = rigbench.load(corpus / "longtail/blend/vrm-addon__expression.blend")[0]
     rigid = [w for w in a.warnings if w.startswith("rigid_parts:")]
-    assert len(rigid) == 4 and a.skeleton.names == ("root",)
+    assert len(rigid) == 1 and rigid[0].startswith("rigid_parts: 4 mesh object(s)") and a.skeleton.names == ("root",)
     np.testing.assert_array_equal(a.skin.per_vertex_sum(len(a.vertices)), 1.0)
 
 

@@ -94,6 +94,7 @@ def _load(path: Path, data: bytes, asset_id: str) -> RiggedAsset:
     meshes = [(ob, a, False) for a, obl in deformed.items() for ob in obl] + [(ob, arm.address, True)
                                                                                for ob, arm in rigid]
     meshes.sort(key=lambda m: (m[2], m[0].name, arm_obs[m[1]].name))
+    on_bones: list[str] = []  # rigid parts, "mesh->bone"
     placed: dict[int, int] = {}  # mesh object address -> its first vertex; a mesh deformed twice is drawn once
     for ob, a, is_rigid in meshes:
         m = read_mesh(bf, ob.data, ob.name)
@@ -113,7 +114,7 @@ def _load(path: Path, data: bytes, asset_id: str) -> RiggedAsset:
             wb.append(np.full(n, b))
             ww.append(np.ones(n))
             seed[b] = True
-            warnings.append(f"rigid_parts: mesh {ob.name!r} rides on bone {ob.parbone!r} (weight 1)")
+            on_bones.append(f"{ob.name}->{ob.parbone}")
             continue
         groups = _group_names(bf, ob)
         table = np.array([bone_index.get((a, g), -1) for g in groups] + [-1], np.int64)
@@ -128,6 +129,10 @@ def _load(path: Path, data: bytes, asset_id: str) -> RiggedAsset:
         seed_arr = np.asarray(seed)
         seed_arr[np.unique(bone[ok])] = True
         seed = seed_arr.tolist()
+    if on_bones:
+        shown = ", ".join(on_bones[:5]) + (", ..." if len(on_bones) > 5 else "")
+        warnings.append(f"rigid_parts: {len(on_bones)} mesh object(s) parented to a bone loaded with weight 1 "
+                        f"on it ({shown})")
     if not names:
         raise EmptyAssetError(None, "the deforming armatures have no bones")
     deform_arr = np.asarray(deform, bool)
