@@ -28,11 +28,16 @@ def curate(
     shard_size: Annotated[str, typer.Option(help="Target shard size (uncompressed), e.g. 256MB.")] = "256MB",
     memory_limit: Annotated[str | None, typer.Option(help="Address-space cap per worker, e.g. 8GB "
                                                           "(a file over it is recorded as out_of_memory).")] = None,
+    keep_cache: Annotated[bool, typer.Option("--keep-cache", help="Keep OUT/.cache (a second copy of every "
+                                             "row) after a finished run, so that a rerun over a grown RAW "
+                                             "reprocesses only the new files.")] = False,
 ) -> None:
     """Discover, load (crash-isolated), filter, categorise, sample and shard every file under RAW.
 
     Writes OUT/shards/*.parquet, OUT/manifest.parquet (every file, with its reason), OUT/report.md|html
-    and OUT/index.json (last). Rerunning resumes: finished files are skipped by content hash.
+    and OUT/index.json (last). A killed run resumes from OUT/.cache: finished files are skipped by
+    content hash. A finished run removes that cache (unless --keep-cache), so rerunning a finished
+    dataset processes every file again, and says so.
 
     With no RAW, curates the embedded sample (humanoids, animals, props in every format, three with
     defects) into ./rigbench-sample.
@@ -63,7 +68,7 @@ def curate(
         raise RigbenchError(str(err)) from err
     config = CurateConfig(work=WorkConfig(min_joints=min_joints, points=points), workers=workers,
                           timeout=timeout or None, executor=executor, ray_address=ray_address,
-                          shard_bytes=shard_bytes, categories=categories, memory_limit=mem)
+                          shard_bytes=shard_bytes, categories=categories, memory_limit=mem, keep_cache=keep_cache)
     columns = (TextColumn("curate"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]} files/s"), TimeRemainingColumn())
     with Progress(*columns, transient=True) as bar:

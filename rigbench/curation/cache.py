@@ -125,6 +125,12 @@ class ResultCache:
                 fh.write(bytes(-a.nbytes % _ALIGN))
         os.replace(tmp, path)
 
+    def remove(self) -> None:
+        """Delete ``OUT/.cache`` altogether (after a finished run: the shards hold the rows)."""
+        import shutil
+
+        shutil.rmtree(self.root, ignore_errors=True)
+
     def prune(self) -> None:
         """Drop caches of other configurations and stray temporary files."""
         import shutil

@@ -17,7 +17,7 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -41,7 +41,16 @@ _PRELOAD = (
     "rigbench.curation.work", "rigbench.curation.filters", "rigbench.curation.sampling", "rigbench.curation.dedup",
     "rigbench.semantics.categories", "rigbench.formats.fbx.read", "rigbench.formats.gltf.read",
     "rigbench.formats.rignet", "rigbench.formats.usd.read", "pxr.Usd", "pxr.UsdSkel",
+    "scipy.sparse.csgraph", "scipy.spatial",  # imported lazily by curation.mesh
 )
+# The preloads only one format needs: left out when a run has no input of that format
+# (pxr alone is about a second of CPU in the fork server, before the first file).
+_FORMAT_PRELOAD = {
+    "usd": ("rigbench.formats.usd.read", "pxr.Usd", "pxr.UsdSkel"),
+    "fbx": ("rigbench.formats.fbx.read",),
+    "gltf": ("rigbench.formats.gltf.read",),
+    "rignet": ("rigbench.formats.rignet",),
+}
 
 
 def _worker_main(conn: Connection, fn: Work, config: WorkConfig, memory_limit: int | None,
@@ -122,10 +131,18 @@ class LocalExecutor:
         self._ctx = mp.get_context("forkserver")
         self._ctx.set_forkserver_preload(list(_PRELOAD))
 
-    def prestart(self) -> None:
-        """Start the fork server (its imports take seconds) in the background, e.g. while inputs are hashed."""
+    def prestart(self, formats: Collection[str] | None = None) -> None:
+        """Start the fork server (its imports take seconds) in the background, e.g. while inputs are hashed.
+
+        ``formats``: the loader formats the run will see (None: all); the
+        fork server then preloads only their readers. A fork server that
+        is already running (an earlier run in this process) is reused as it is.
+        """
         from multiprocessing import forkserver
 
+        if formats is not None:
+            unused = {m for f, mods in _FORMAT_PRELOAD.items() if f not in formats for m in mods}
+            self._ctx.set_forkserver_preload([m for m in _PRELOAD if m not in unused])
         threading.Thread(target=forkserver.ensure_running, daemon=True).start()
 
     def _spawn(self, fn: Work, config: WorkConfig) -> _Slot:

@@ -9,9 +9,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 __all__ = [
     "TriangleTerms",
@@ -105,6 +102,11 @@ def _edge_components(n: int, u: np.ndarray, v: np.ndarray, max_rounds: int = 64)
             if np.array_equal(nxt, lab):
                 break
             lab = nxt
+    # scipy is imported where it is used: importing it is ~0.3 s that `rigbench --help`, the
+    # parent of a curation run and most assets (the fast path above) never need.
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     graph = coo_matrix((np.ones(len(u), np.int8), (u, v)), shape=(n, n))
     return connected_components(graph, directed=False)[1]
 
@@ -269,6 +271,8 @@ def points_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.
     used = np.unique(f)
     tri = v[f]
     edge = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max())
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(v[used])
     nearest, _ = tree.query(points)
     # Any surface point is within one edge length of a vertex of its triangle.

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -48,7 +47,10 @@ class CurateConfig:
     categories: mapping file (path or asset id -> category); memory_limit:
     bytes of address space per local worker (None: no cap); audit: draw
     the report's thumbnails of rejected assets and per-category contact
-    sheets (``curation/audit.py``), at most ``audit_rejected`` thumbnails.
+    sheets (``curation/audit.py``), at most ``audit_rejected`` thumbnails;
+    keep_cache: leave ``OUT/.cache`` after a finished run (it holds a
+    second copy of every row: by default it is removed once ``index.json``
+    is written).
     """
 
     work: WorkConfig = field(default_factory=WorkConfig)
@@ -61,6 +63,7 @@ class CurateConfig:
     memory_limit: int | None = None
     audit: bool = True
     audit_rejected: int = 200
+    keep_cache: bool = False
 
 
 @dataclass
@@ -76,6 +79,7 @@ class CurateSummary:
     labels_kept: int | None = None  # a labelled dataset re-curated: rows that kept their labels
     labels_missing: int = 0  # ... and rows that could not (new or changed assets)
     split_stale: bool = False  # OUT/splits was made from the previous generation
+    note: str | None = None  # e.g. that a finished dataset was found without its resume cache
 
     def line(self) -> str:
         c = self.counts
@@ -89,7 +93,7 @@ class CurateSummary:
             if self.labels_missing:
                 then = "then " if self.split_stale else ""
                 text += f", {self.labels_missing} without: {then}run `rigbench label {self.out}`"
-        return text
+        return text if self.note is None else f"{text}\n{self.note}"
 
 
 def _hash_input(item: Input) -> str:
@@ -172,8 +176,6 @@ def curate(raw: str | Path, out: str | Path, config: CurateConfig | None = None,
     """
     t0 = time.perf_counter()
     config = config or CurateConfig()
-    # matplotlib takes seconds to import; do it while the workers run.
-    threading.Thread(target=_import_matplotlib, daemon=True).start()
     raw, out = Path(raw), Path(out)
     _prepare_out(raw, out)
     with dataset_lock(out, "rigbench curate"):
@@ -181,6 +183,8 @@ def curate(raw: str | Path, out: str | Path, config: CurateConfig | None = None,
 
 
 def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | None, t0: float) -> CurateSummary:
+    # A finished dataset whose resume cache was removed (the default): every file is redone.
+    finished_without_cache = (out / "index.json").is_file() and not any((out / ".cache").glob("*/*.row"))
     from .carry import LabelCarry
 
     # Labels of a labelled dataset are saved before anything is removed (carry.py).
@@ -195,9 +199,9 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
 
     executor = make_executor(config.executor, config.workers, config.timeout, config.ray_address,
                              config.memory_limit)
-    if hasattr(executor, "prestart"):
-        executor.prestart()
     disc = discover(raw, exclude=[out])
+    if hasattr(executor, "prestart"):
+        executor.prestart({item.format for item in disc.inputs})
     records: list[dict[str, Any]] = [
         {"path": s.path, "status": s.status, "reason": s.reason, "detail": s.detail, "format": s.format}
         for s in disc.skipped
@@ -277,8 +281,14 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     write_index(out, counts, files, manifest, **extra)
     if carry is not None:
         carry.done()
-    cache.prune()
+    if config.keep_cache:
+        cache.prune()
+    else:  # the shards hold every row now: a second copy is only worth keeping on request
+        cache.remove()
     summary = CurateSummary(out, counts, len(files), time.perf_counter() - t0, len(tasks), n_cached)
+    if finished_without_cache and tasks:
+        summary.note = (f"note: {out} had no resume cache (a finished run removes it unless --keep-cache): "
+                        f"{len(tasks)} file(s) were processed again")
     if carry is not None:
         summary.labels_kept, summary.labels_missing = carry.kept, len(accepted) - carry.kept
     summary.split_stale = _split_stale(out)
@@ -392,16 +402,6 @@ def _shard_row(cache: ResultCache, r: FileResult, group_id: str,
 
 def _with_labels(load: Callable[[], dict], carry: Any, category: str | None) -> dict:
     return carry.apply(load(), category)
-
-
-def _import_matplotlib() -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.figure
-    except ImportError:
-        pass
 
 
 def _load_mapping(path: Path | None) -> dict[str, str] | None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
@@ -51,29 +50,55 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, list[tuple[str, in
     }
 
 
+# The histogram is drawn straight into pixels (numpy) and written as a PNG by hand:
+# matplotlib took ~0.6 s of every curation run to import for one bar chart. Its
+# title and axis names are the report's text around the image.
+_W, _H, _PAD = 600, 240, 24
+_BAR, _EDGE, _AXIS = (0x44, 0x77, 0xAA), (0xAA, 0x33, 0x77), (0x33, 0x33, 0x33)
+
+
+def _png(rgb: np.ndarray) -> bytes:
+    """(H, W, 3) uint8 -> PNG bytes (8-bit RGB, no metadata: the bytes depend on the pixels only)."""
+    import struct
+    import zlib
+
+    h, w, _ = rgb.shape
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1)  # filter 0 per row
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    head = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", zlib.compress(raw.tobytes(), 9)) \
+        + chunk(b"IEND", b"")
+
+
 def bone_histogram_png(bone_counts: Sequence[int]) -> bytes:
-    """PNG bytes of a histogram of bone counts (the paper's density bins marked)."""
-    import matplotlib
-
-    matplotlib.use("Agg")  # no display on servers and in workers
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 3.2), dpi=100)
-    ax = fig.add_subplot()
+    """PNG bytes of a histogram of bone counts: up to 60 bins from 0, dashed marks at 50 and 150 bones."""
+    img = np.full((_H, _W, 3), 255, np.uint8)
     counts = np.asarray(bone_counts, dtype=float)
+    hi = max(10.0, float(counts.max()) + 1) if len(counts) else 10.0
+    edges = np.linspace(0, hi, min(60, int(hi) + 1))
+    x0, x1, y0, y1 = _PAD, _W - _PAD, _PAD, _H - _PAD  # plot box; y grows downwards
+
+    def px(v: float) -> int:
+        return round(x0 + (x1 - x0) * v / hi)
+
     if len(counts):
-        hi = max(10.0, float(counts.max()) + 1)
-        ax.hist(counts, bins=np.linspace(0, hi, min(60, int(hi) + 1)), color="#4477aa")
+        hist, _ = np.histogram(counts, bins=edges)
+        top = max(1, int(hist.max()))
+        for k, n in enumerate(hist.tolist()):
+            if n:
+                left, right = px(edges[k]), max(px(edges[k]) + 1, px(edges[k + 1]) - 1)
+                img[y1 - round((y1 - y0) * n / top):y1, left:right] = _BAR
     for edge in (50, 150):
-        ax.axvline(edge, color="#aa3377", linestyle="--", linewidth=1)
-    ax.set_xlabel("bones per accepted asset")
-    ax.set_ylabel("assets")
-    ax.set_title(f"bone counts ({len(counts)} accepted assets; bins at 50, 150)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    # No metadata: the PNG bytes depend on the data only.
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
+        if edge < hi:
+            x = px(edge)
+            for y in range(y0, y1, 8):  # dashed
+                img[y:y + 4, x] = _EDGE
+    img[y1, x0:x1] = _AXIS
+    img[y0:y1 + 1, x0] = _AXIS
+    return _png(img)
 
 
 def _md_table(title: str, rows: list[tuple[str, int]]) -> str:
@@ -86,6 +111,10 @@ def _html_table(title: str, rows: list[tuple[str, int]]) -> str:
     body = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{v}</td></tr>" for k, v in rows)
     body = body or "<tr><td>(none)</td><td>0</td></tr>"
     return f"<h2>{html.escape(title)}</h2><table><tr><th></th><th>count</th></tr>{body}</table>"
+
+
+_CAPTION = ("Bones per accepted asset ({n} assets): x from 0 to the largest count, bar height = assets; "
+            "dashed lines at 50 and 150 bones (the density bins).")
 
 
 def _audit_files(out: Path, audit: Any) -> tuple[dict[str, str], dict[str, str]]:
@@ -163,7 +192,8 @@ def write_report(out: Path, records: Sequence[dict[str, Any]], audit: Any = None
            "| path | category | confidence | signals |", "|---|---|---:|---|"]
     md += [f"| {r['path']} | {r['category']} | {r['category_confidence']:.2f} | "
            f"{'; '.join(r.get('category_signals') or []).replace('|', '/')} |" for r in review] or ["| (none) | | | |"]
-    md += ["", "## bone counts", "", "![bone-count histogram](bones.png)", "", "## rejected and failed files", "",
+    md += ["", "## bone counts", "", _CAPTION.format(n=len(bones)), "", "![bone-count histogram](bones.png)", "",
+           "## rejected and failed files", "",
            "| path | status | reason | detail |", "|---|---|---|---|"]
     md += [f"| {r['path']} | {r['status']} | {r.get('reason')} | {(r.get('detail') or '').replace('|', '/')} |"
            for r in problems]
@@ -188,7 +218,8 @@ def write_report(out: Path, records: Sequence[dict[str, Any]], audit: Any = None
                        f"<td>{r['category_confidence']:.2f}</td>"
                        f"<td>{html.escape('; '.join(r.get('category_signals') or []))}</td></tr>" for r in review)
                or "<tr><td>(none)</td><td></td><td></td><td></td></tr>") + "</table>"
-            + f"<h2>bone counts</h2><img alt='bone-count histogram' src='data:image/png;base64,"
+            + f"<h2>bone counts</h2><p>{_CAPTION.format(n=len(bones))}</p>"
+              f"<img alt='bone-count histogram' src='data:image/png;base64,"
               f"{base64.b64encode(png).decode()}'>"
             + f"<h2>rejected and failed files</h2><table><tr><th>path</th><th>status</th><th>reason</th>"
               f"<th>detail</th></tr>{rows}</table>"

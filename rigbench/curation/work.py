@@ -122,14 +122,15 @@ def _load(task: FileTask, config: WorkConfig) -> list:
 
         module = loader_module(task.format)
         try:
-            return module.load(path, data, hashlib.sha256(data).hexdigest())
+            # content_id is the sha256 of these bytes (pipeline._hash_input): not hashed again
+            return module.load(path, data, task.content_id)
         except RigbenchError:
             raise
         except Exception as err:  # a loader fed a file it was not named for
             raise LoadError(path, f"malformed {task.format} file ({type(err).__name__}: {err})") from err
     from ..formats.reading import load
 
-    return load(task.abspath)
+    return load(task.abspath, asset_id=task.content_id)
 
 
 def _xyz(a: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ from ..schema import MANIFEST_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA
 
 __all__ = [
     "ROW_GROUP_ROWS",
+    "SHARD_WRITER_OPTIONS",
     "ShardStream",
     "atomic_path",
     "file_entry",
@@ -58,6 +59,18 @@ WRITER_OPTIONS = {"compression": "zstd", "compression_level": 3, "version": "2.6
            "data_page_size": 1 << 20,
            # "item" list fields, as in SHARD_SCHEMA, so a read-back schema equals the declared one
            "use_compliant_nested_type": False}
+# Shard rows (curated and split shards) are mostly the nested float columns. Measured on the
+# 43 accepted corpus FBX/GLB rows (bench/bench_curate.py): min/max statistics of 8,192 x 3
+# coordinates serve no query but cost a quarter of the encoding, so statistics are kept for
+# the flat columns only (predicate push-down on category, n_joints, ...); BYTE_STREAM_SPLIT
+# suits the surface samples (random positions) and zstd level 1 then compresses better and
+# faster than level 3 did without it (6.6 -> 6.4 MB, 2.3 -> 1.75 ms a row). Normals and mesh
+# coordinates stay plain: flat-shaded normals and unwelded vertices repeat exactly, which
+# plain zstd finds and a byte split hides.
+SHARD_STATISTICS = ["asset_id", "source", "format", "category", "category_confidence", "category_source",
+                    "group_id", "n_joints", "scale", "n_trees", "split"]
+SHARD_WRITER_OPTIONS = {**WRITER_OPTIONS, "compression_level": 1, "write_statistics": SHARD_STATISTICS,
+                        "use_byte_stream_split": ["points.list.item.list.item"]}
 
 
 # Arrow arrays are built from buffers here, never with ``pa.array``: its
@@ -198,7 +211,7 @@ def write_shards(out: Path, rows: Iterable[tuple], target_bytes: int,
                 path = shard_dir / f"{prefix}-{len(entries):05d}.parquet"
                 tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
                 dict_cols = [c for c in SHARD_DICTIONARY_COLUMNS if c in schema.names]
-                writer = pq.ParquetWriter(str(tmp), schema, use_dictionary=dict_cols, **WRITER_OPTIONS)
+                writer = pq.ParquetWriter(str(tmp), schema, use_dictionary=dict_cols, **SHARD_WRITER_OPTIONS)
                 state.update(path=path, tmp=tmp, writer=writer)
             state["buf"].append(load())
             state["over"].append(rest[0] if rest else None)

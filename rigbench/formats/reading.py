@@ -127,13 +127,15 @@ def read_input(path: Path) -> bytes:
     return data
 
 
-def load(path: str | Path, *, source: str | None = None) -> list[RiggedAsset]:
+def load(path: str | Path, *, source: str | None = None, asset_id: str | None = None) -> list[RiggedAsset]:
     """Load every rigged asset in ``path``.
 
     Returns a list of ``RiggedAsset`` in the canonical frame (Y up, metres,
     world-space bind pose). ``path`` may name an archive member,
     ``archive.zip!/inner/model.fbx`` (read in memory). ``source`` overrides the recorded source path
-    (datasets record it relative to the raw root). Raises a ``LoadError``
+    (datasets record it relative to the raw root). ``asset_id``: the sha256
+    of the file's bytes when the caller already has it (curation hashes
+    every input once, up front), so that the bytes are not hashed twice. Raises a ``LoadError``
     subclass naming the file and the reason for anything that is not a
     readable rigged asset; no other exception escapes for bad input.
     """
@@ -142,7 +144,7 @@ def load(path: str | Path, *, source: str | None = None) -> list[RiggedAsset]:
     data = read_input(path)
     try:
         module = importlib.import_module(f"{__package__}.{module_name}")
-        assets = module.load(path, data, asset_id_of(data))
+        assets = module.load(path, data, asset_id or asset_id_of(data))
     except ImportError as err:
         # A format library missing from this environment (usd-core, pygltflib).
         raise LoadError(path, f"the {fmt} loader cannot run here: {err}") from err

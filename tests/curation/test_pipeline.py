@@ -135,9 +135,18 @@ def test_shards_open_in_duckdb_and_datasets_with_no_glue(curated, tmp_path):
 def test_rerun_reuses_the_cache_and_option_changes_invalidate_it(curated, tmp_path):
     raw, out, _, _ = curated
     before = {p.name: p.read_bytes() for p in (out / "shards").iterdir()}
-    again = curate(raw, out, CurateConfig(workers=2))
-    assert again.processed == 0 and again.cached > 0
+    # A finished run leaves no resume cache (the shards are the one copy of the rows) ...
+    assert not (out / ".cache").exists()
+    again = curate(raw, out, CurateConfig(workers=2, keep_cache=True))
+    # ... so a rerun redoes every file, says so, and writes the same bytes; --keep-cache keeps it.
+    kept = sum(again.counts[s] for s in ("accepted", "rejected", "failed"))
+    assert again.processed == kept and again.cached == 0 and "processed again" in again.line()
     assert {p.name: p.read_bytes() for p in (out / "shards").iterdir()} == before
+    assert any((out / ".cache").glob("*/*.row"))
+    again = curate(raw, out, CurateConfig(workers=2))
+    assert again.processed == 0 and again.cached > 0 and again.note is None
+    assert {p.name: p.read_bytes() for p in (out / "shards").iterdir()} == before
+    assert not (out / ".cache").exists()
     changed = curate(raw, tmp_path / "other", CurateConfig(workers=1, work=WorkConfig(min_joints=2)))
     assert changed.cached == 0
     assert manifest(tmp_path / "other")["khronos/RiggedSimple.glb"]["reason"] != "too_few_joints"
