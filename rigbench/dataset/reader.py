@@ -12,6 +12,13 @@ shards as pyarrow Tables or dict rows::
 
 Shards are plain Parquet: DuckDB, Polars and ``datasets`` read them as they
 are; this module only adds the completeness check.
+
+Every row is stored once. Before ``rigbench split`` the rows are
+``OUT/shards/data-*.parquet``; the split moves them into
+``OUT/splits/{train,val,test}-*.parquet`` (the shard columns plus ``split``)
+and ``OUT/index.json`` then says ``"rows_in": "splits"``: ``open_dataset(OUT)``
+reads the split shards (as the shard columns), ``split_files(OUT, split)``
+one split's.
 """
 
 from __future__ import annotations
@@ -29,19 +36,40 @@ import pyarrow.parquet as pq
 
 from ..errors import RigbenchError
 
-__all__ = ["Dataset", "dataset_lock", "open_dataset", "split_files"]
+__all__ = ["ROWS_IN_SPLITS", "Dataset", "dataset_lock", "open_dataset", "split_files"]
+
+
+# ``index.json``'s ``rows_in`` once ``rigbench split`` has moved the rows into the split
+# shards: the curated dataset's rows are then the split shards listed in
+# ``splits/index.json`` (one copy of every row), and its own ``files`` list is empty.
+ROWS_IN_SPLITS = "splits"
 
 
 @dataclass(frozen=True)
 class Dataset:
-    """A complete dataset folder: ``root``, its parsed ``index`` and shard paths."""
+    """A complete dataset folder: ``root``, its parsed ``index`` and shard paths.
+
+    ``shards``: the shard paths relative to ``root`` when they are not the
+    index's own ``files`` (a split dataset, whose rows live in the split shards).
+    """
 
     root: Path
     index: dict[str, Any]
+    shards: tuple[str, ...] | None = None
 
     @property
     def files(self) -> list[Path]:
+        if self.shards is not None:
+            return [self.root / p for p in self.shards]
         return [self.root / f["path"] for f in self.index["files"]]
+
+    def _columns(self, columns: list[str] | None) -> list[str] | None:
+        # The curated view of split shards: the shard columns, without the split column.
+        if columns is None and self.shards is not None:
+            from ..schema import SHARD_SCHEMA
+
+            return SHARD_SCHEMA.names
+        return columns
 
     @property
     def counts(self) -> dict[str, int]:
@@ -49,6 +77,7 @@ class Dataset:
 
     def table(self, columns: list[str] | None = None) -> pa.Table:
         """All shard rows as one Table (in shard order); ``columns`` selects a subset."""
+        columns = self._columns(columns)
         tables = [pq.read_table(p, columns=columns) for p in self.files]
         if not tables:
             from ..schema import SHARD_SCHEMA
@@ -59,6 +88,7 @@ class Dataset:
 
     def batches(self, columns: list[str] | None = None, batch_size: int = 64) -> Iterator[pa.RecordBatch]:
         """Stream the shards as RecordBatches without holding them all in memory."""
+        columns = self._columns(columns)
         for path in self.files:
             yield from pq.ParquetFile(path).iter_batches(batch_size=batch_size, columns=columns)
 
@@ -99,19 +129,27 @@ def open_dataset(out: str | Path, *, verify: bool = False, index_dir: str | None
         files = index["files"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise RigbenchError(f"{root}: unreadable {path.name} ({type(err).__name__}: {err})") from err
-    entries = list(files) + ([index["manifest"]] if index.get("manifest") else [])
-    for entry in entries:
-        f = base / entry["path"]
+    shards = None
+    entries = [(base, e) for e in files] + ([(base, index["manifest"])] if index.get("manifest") else [])
+    if index_dir is None and index.get("rows_in") == ROWS_IN_SPLITS:
+        if not (root / ROWS_IN_SPLITS / "index.json").is_file():
+            raise RigbenchError(f"{root}: half-written split: index.json says the rows are in {ROWS_IN_SPLITS}/, "
+                                f"but {ROWS_IN_SPLITS}/index.json is missing; re-run curation")
+        split_index = open_dataset(root, verify=verify, index_dir=ROWS_IN_SPLITS).index
+        shards = tuple(f"{ROWS_IN_SPLITS}/{e['path']}" for e in split_index["files"])
+    for at, entry in entries:
+        f = at / entry["path"]
+        name = (Path(index_dir) / entry["path"]).as_posix() if index_dir else entry["path"]  # relative to root
         if not f.is_file():
-            raise RigbenchError(f"{root}: half-written dataset: {entry['path']} listed in index.json is missing")
+            raise RigbenchError(f"{root}: half-written dataset: {name} listed in index.json is missing")
         if "bytes" in entry and f.stat().st_size != entry["bytes"]:
-            raise RigbenchError(f"{root}: half-written dataset: {entry['path']} has {f.stat().st_size} bytes, "
+            raise RigbenchError(f"{root}: half-written dataset: {name} has {f.stat().st_size} bytes, "
                                 f"index.json says {entry['bytes']}")
         if verify and "sha256" in entry:
             digest = hashlib.sha256(f.read_bytes()).hexdigest()
             if digest != entry["sha256"]:
-                raise RigbenchError(f"{root}: {entry['path']} does not match its sha256 in index.json")
-    return Dataset(base, index)
+                raise RigbenchError(f"{root}: {name} does not match its sha256 in index.json")
+    return Dataset(base, index, shards)
 
 
 @contextmanager

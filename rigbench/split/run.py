@@ -18,16 +18,27 @@ asset id is the sha256 of the source file's bytes, so the file pins each
 asset by content. A split with no rows (val by default) gets no shard file.
 Every output is a function of the inputs and options only: two runs give
 byte-identical folders.
+
+The split shards are the dataset's one copy of its rows: once they are in
+place, ``OUT/index.json`` is rewritten to say ``"rows_in": "splits"`` (so
+``open_dataset(OUT)`` reads them) and ``OUT/shards/data-*.parquet`` are
+removed. Rows are written in asset-id order within each split, whether
+they come from the curated shards or from an earlier split. A split shard
+whose rows all keep their split, read from an earlier split of the same
+rows, is kept as it is (hard-linked into the new folder): re-splitting
+rewrites only the files whose rows change.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import heapq
 import io
 import json
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,9 +47,17 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..dataset.generations import split_source
-from ..dataset.reader import Dataset, open_dataset
-from ..dataset.shards import ROW_GROUP_ROWS, WRITER_OPTIONS, file_entry, swap_in
+from ..dataset.generations import index_fingerprint
+from ..dataset.reader import ROWS_IN_SPLITS, Dataset, open_dataset
+from ..dataset.shards import (
+    ROW_GROUP_ROWS,
+    SHARD_DICTIONARY_COLUMNS,
+    SHARD_WRITER_OPTIONS,
+    WRITER_OPTIONS,
+    atomic_path,
+    file_entry,
+    swap_in,
+)
 from ..errors import SplitError
 from ..schema import ASSIGNMENT_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA, SPLIT_SCHEMA
 from .assign import SPLITS, SplitConfig, SplitResult, assign_splits
@@ -46,8 +65,9 @@ from .assign import SPLITS, SplitConfig, SplitResult, assign_splits
 __all__ = ["META_COLUMNS", "SplitSummary", "read_previous", "run_split"]
 
 META_COLUMNS = ["asset_id", "source", "format", "category", "n_joints", "group_id"]
-# The curated shards' fixed options (reproducible bytes), dictionary-encoding every column.
-SPLIT_WRITER_OPTIONS = {**WRITER_OPTIONS, "use_dictionary": True}
+# The curated shards' fixed options (reproducible bytes), plus the split column's dictionary.
+SPLIT_WRITER_OPTIONS = {**SHARD_WRITER_OPTIONS, "use_dictionary": [*SHARD_DICTIONARY_COLUMNS, "split"]}
+_ASSIGNMENT_WRITER_OPTIONS = {**WRITER_OPTIONS, "use_dictionary": True}
 _REFERENCE_COLUMNS = ("asset_id", "split", "group_id", "stratum", "source")
 
 
@@ -103,11 +123,15 @@ def _previous(root: Path, reference: Path | None, fresh: bool) -> tuple[dict[str
 
 
 class _Sink:
-    """Streams one split's rows into ``{split}-{i:05d}.parquet`` files of about ``target_bytes``."""
+    """Streams one split's rows into ``{split}-{i:05d}.parquet`` files of about ``target_bytes``.
 
-    def __init__(self, folder: Path, split: str, target_bytes: int) -> None:
+    ``first``: the number of the first file (after the files kept from an earlier split).
+    """
+
+    def __init__(self, folder: Path, split: str, target_bytes: int, first: int = 0) -> None:
         self.folder, self.split, self.target = folder, split, target_bytes
         self.entries: list[dict[str, Any]] = []
+        self.first = first
         self.writer: pq.ParquetWriter | None = None
         self.path: Path | None = None
         self.buf: list[pa.Table] = []
@@ -117,7 +141,7 @@ class _Sink:
         if self.writer is not None and self.bytes + table.nbytes > self.target:
             self.close()
         if self.writer is None:
-            self.path = self.folder / f"{self.split}-{len(self.entries):05d}.parquet"
+            self.path = self.folder / f"{self.split}-{self.first + len(self.entries):05d}.parquet"
             self.writer = pq.ParquetWriter(str(self.path), SPLIT_SCHEMA, **SPLIT_WRITER_OPTIONS)
         self.buf.append(table)
         self.buffered += table.num_rows
@@ -143,12 +167,69 @@ class _Sink:
         self.writer, self.rows, self.bytes = None, 0, 0
 
 
+def _rows_of(paths: list[Path]) -> Iterator[tuple[str, pa.Table]]:
+    """(asset id, one-row table of the shard columns) over ``paths`` in order, a row group at a time."""
+    for path in paths:
+        for batch in pq.ParquetFile(path).iter_batches(batch_size=ROW_GROUP_ROWS, columns=SHARD_SCHEMA.names):
+            table = pa.Table.from_batches([batch])
+            for i, a in enumerate(table.column("asset_id").to_pylist()):
+                yield a, table.slice(i, 1)
+
+
+def _ordered_batches(ds: Dataset, skip: set[str]) -> Iterator[pa.Table]:
+    """The shard columns of ``ds``'s rows in asset-id order, in tables of up to ``ROW_GROUP_ROWS`` rows.
+
+    Curated shards are in that order already. Rows read back from an
+    earlier split are sorted within each split: the splits' streams are
+    merged (one row group per split in memory). ``skip``: split shard paths
+    (relative to ``ds.root``) whose rows are not wanted (kept files).
+    """
+    if ds.shards is None:
+        for batch in ds.batches(columns=SHARD_SCHEMA.names, batch_size=ROW_GROUP_ROWS):
+            yield pa.Table.from_batches([batch])
+        return
+    streams: dict[str, list[Path]] = {}
+    for rel in ds.shards:
+        if rel not in skip:
+            streams.setdefault(Path(rel).name.split("-", 1)[0], []).append(ds.root / rel)
+    buf: list[pa.Table] = []
+    for _, row in heapq.merge(*(_rows_of(paths) for paths in streams.values()), key=lambda r: r[0]):
+        buf.append(row)
+        if len(buf) == ROW_GROUP_ROWS:
+            yield pa.concat_tables(buf)
+            buf = []
+    if buf:
+        yield pa.concat_tables(buf)
+
+
+def _kept_files(root: Path, ds: Dataset, split_of: dict[str, str]) -> list[dict[str, Any]]:
+    """The split index entries of an earlier split of these same rows whose rows all keep their split."""
+    if ds.shards is None:
+        return []  # the rows are (re-)curated ones: every split shard is written anew
+    kept = []
+    for entry in json.loads((root / ROWS_IN_SPLITS / "index.json").read_text())["files"]:
+        ids = pq.read_table(root / ROWS_IN_SPLITS / entry["path"], columns=["asset_id"]).column(0).to_pylist()
+        if ids and all(split_of.get(a) == entry["split"] for a in ids):
+            kept.append(entry)
+    return kept
+
+
 def _write_shards(ds: Dataset, folder: Path, split_of: dict[str, str], target_bytes: int,
-                  on_rows: Callable[[int], None] | None) -> list[dict[str, Any]]:
-    sinks = {s: _Sink(folder, s, target_bytes) for s in SPLITS}
+                  on_rows: Callable[[int], None] | None, kept: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    first = {s: 0 for s in SPLITS}
+    for entry in kept:  # hard links: the same bytes, no second copy
+        src = ds.root / ROWS_IN_SPLITS / entry["path"]
+        try:
+            os.link(src, folder / entry["path"])
+        except OSError:
+            shutil.copyfile(src, folder / entry["path"])
+        n = int(entry["path"].rsplit("-", 1)[1].split(".", 1)[0])
+        first[entry["split"]] = max(first[entry["split"]], n + 1)
+        if on_rows is not None:
+            on_rows(int(entry["rows"]))
+    sinks = {s: _Sink(folder, s, target_bytes, first[s]) for s in SPLITS}
     try:
-        for batch in ds.batches(batch_size=ROW_GROUP_ROWS):
-            table = pa.Table.from_batches([batch]).select(SHARD_SCHEMA.names)
+        for table in _ordered_batches(ds, {f"{ROWS_IN_SPLITS}/{e['path']}" for e in kept}):
             split = np.array([split_of[a] for a in table.column("asset_id").to_pylist()], dtype=object)
             for s in SPLITS:
                 mask = split == s
@@ -164,7 +245,22 @@ def _write_shards(ds: Dataset, folder: Path, split_of: dict[str, str], target_by
         for sink in sinks.values():
             if sink.writer is not None:
                 sink.writer.close()
-    return [e for s in SPLITS for e in sinks[s].entries]
+    entries = kept + [e for s in SPLITS for e in sinks[s].entries]
+    order = {s: i for i, s in enumerate(SPLITS)}
+    return sorted(entries, key=lambda e: (order[e["split"]], e["path"]))
+
+
+def _rows_index(root: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The curated ``index.json`` once its rows live in the split shards; and the shards it listed."""
+    index = json.loads((root / "index.json").read_text())
+    if index.get("rows_in") == ROWS_IN_SPLITS:
+        return index, []
+    if not index.get("fingerprint"):
+        # Moving the rows changes the file list, not the content: keep the content fingerprint.
+        from ..dataset.generations import dataset_fingerprint
+
+        index["fingerprint"] = dataset_fingerprint(root)
+    return {**index, "files": [], "rows_in": ROWS_IN_SPLITS}, list(index["files"])
 
 
 def _write_assignment(folder: Path, meta: pa.Table, result: SplitResult) -> tuple[Path, Path]:
@@ -174,7 +270,7 @@ def _write_assignment(folder: Path, meta: pa.Table, result: SplitResult) -> tupl
             "group_id": np.asarray(meta.column("group_id").to_pylist(), dtype=object)[order]}
     table = pa.table({k: pa.array(v.tolist(), pa.string()) for k, v in cols.items()}).cast(ASSIGNMENT_SCHEMA)
     parquet = folder / "split.parquet"
-    pq.write_table(table, str(parquet), row_group_size=1 << 16, **SPLIT_WRITER_OPTIONS)
+    pq.write_table(table, str(parquet), row_group_size=1 << 16, **_ASSIGNMENT_WRITER_OPTIONS)
     source = np.asarray(meta.column("source").to_pylist(), dtype=object)[order]
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
@@ -229,11 +325,19 @@ def run_split(
     tmp.mkdir()
     try:
         split_of = dict(zip(col["asset_id"], result.split.tolist()))
-        files = _write_shards(ds, tmp, split_of, target_bytes, on_rows)
+        files = _write_shards(ds, tmp, split_of, target_bytes, on_rows, _kept_files(root, ds, split_of))
         parquet, csv_path = _write_assignment(tmp, meta, result)
         reports = write_report(tmp, result, col, config, previous_from=previous_from)
-        _write_index(tmp, root, result, config, files, parquet, csv_path, reports, previous_from)
+        curated_index, moved_from = _rows_index(root)
+        curated_text = json.dumps(curated_index, indent=2, sort_keys=False) + "\n"
+        _write_index(tmp, curated_text, result, config, files, parquet, csv_path, reports, previous_from)
         swap_in(tmp, final)
+        # Now the split shards hold every row: the curated index points at them, then the
+        # curated shards go (a crash in between leaves two consistent copies, never none).
+        with atomic_path(root / "index.json") as index_tmp:
+            index_tmp.write_text(curated_text)
+        for entry in moved_from:
+            (root / entry["path"]).unlink(missing_ok=True)
     except (OSError, pa.ArrowException) as err:
         shutil.rmtree(tmp, ignore_errors=True)
         raise SplitError(f"{root}: cannot write the split ({type(err).__name__}: {err})") from err
@@ -243,8 +347,9 @@ def run_split(
     return SplitSummary(final, result, previous_from, moved)
 
 
-def _write_index(folder: Path, root: Path, result: SplitResult, config: SplitConfig, files: list[dict[str, Any]],
-                 parquet: Path, csv_path: Path, reports: list[Path], previous_from: str | None) -> None:
+def _write_index(folder: Path, curated_index: str, result: SplitResult, config: SplitConfig,
+                 files: list[dict[str, Any]], parquet: Path, csv_path: Path, reports: list[Path],
+                 previous_from: str | None) -> None:
     from ..version import __version__
 
     def entry(p: Path) -> dict[str, Any]:
@@ -267,6 +372,9 @@ def _write_index(folder: Path, root: Path, result: SplitResult, config: SplitCon
         "drift": result.drift(),
         "pooled": dict(sorted(result.pooled.items())),
         "previous": None if previous_from is None else Path(previous_from).name,
-        "source": split_source(root),  # the dataset generation split (generations.check_split_current)
+        # the dataset generation split (generations.check_split_current), named by the curated
+        # index as it is once the rows have moved here (written right after this folder)
+        "source": {"fingerprint": index_fingerprint(json.loads(curated_index)),
+                   "index_sha256": hashlib.sha256(curated_index.encode()).hexdigest()},
     }
     (folder / "index.json").write_text(json.dumps(index, indent=2) + "\n")

@@ -127,8 +127,8 @@ def test_growing_the_dataset_moves_no_asset(out, tmp_path, capsys):
     assert index["counts"]["kept"] == 2000 and abs(index["drift"]["test"]) <= 3
     assert "2000 assets kept their split (from split.parquet)" in (out / "splits" / "report.md").read_text()
     # Elsewhere, from the checked-in reference alone: the same placement.
-    other = tmp_path / "elsewhere"
-    shutil.copytree(out, other, ignore=shutil.ignore_patterns("splits"))
+    # (The split moved the rows into OUT/splits, so "elsewhere" is the grown rows curated anew.)
+    other = write_dataset(tmp_path / "elsewhere", grown)
     assert main(["split", str(other), "--stratify", "--val", "0.05", "--reference", str(reference)]) == 0
     assert read_previous(other / "splits" / "split.parquet") == after
 
@@ -165,7 +165,11 @@ def test_corrupt_shard_is_one_line_and_writes_nothing(small, capsys):
 def test_half_written_previous_split_is_refused(small, capsys):
     assert main(["split", str(small), "--stratify"]) == 0
     (small / "splits" / "index.json").unlink()
+    # The split shards hold the rows (the curated shards are gone): the dataset says what is missing ...
     _one_line_error(capsys, ["split", str(small), "--stratify"], "half-written split")
+    _one_line_error(capsys, ["split", str(small), "--stratify", "--fresh"], "half-written split")
+    # ... and curating again (here: writing the rows again) then splitting anew recovers.
+    write_dataset(small, synth_assets(400, seed=2))
     assert main(["split", str(small), "--stratify", "--fresh"]) == 0
     assert (small / "splits" / "index.json").is_file()
 
@@ -184,3 +188,26 @@ def test_random_split_and_small_shards(small):
 def test_help_has_example(capsys):
     assert main(["split", "--help"]) == 0
     assert "Example: rigbench split" in capsys.readouterr().out
+
+
+def test_the_split_moves_the_rows_and_a_resplit_rewrites_only_what_changes(small):
+    before = open_dataset(small).table().sort_by("asset_id")
+    assert main(["split", str(small), "--stratify"]) == 0
+    # One copy of every row: the curated shards are gone, OUT/index.json points at the split shards.
+    assert list((small / "shards").glob("*.parquet")) == []
+    assert json.loads((small / "index.json").read_text())["rows_in"] == "splits"
+    after = open_dataset(small, verify=True).table().sort_by("asset_id")
+    assert after.schema.names == before.schema.names and after.equals(before)
+    inodes = {p.name: p.stat().st_ino for p in (small / "splits").glob("*-0*.parquet")}
+    # The same split again: every shard keeps its split, so every file is kept as it is.
+    assert main(["split", str(small), "--stratify"]) == 0
+    assert {p.name: p.stat().st_ino for p in (small / "splits").glob("*-0*.parquet")} == inodes
+    # A fresh split moves rows between splits: rewritten, each split's rows in asset-id order.
+    assert main(["split", str(small), "--stratify", "--seed", "3", "--fresh"]) == 0
+    expected = read_previous(small / "splits" / "split.parquet")
+    index = json.loads((small / "splits" / "index.json").read_text())
+    for s in SPLITS:
+        ids = [a for e in index["files"] if e["split"] == s
+               for a in pq.read_table(small / "splits" / e["path"], columns=["asset_id"]).column(0).to_pylist()]
+        assert ids == sorted(ids) and all(expected[a] == s for a in ids)
+    assert open_dataset(small).table().sort_by("asset_id").equals(before)

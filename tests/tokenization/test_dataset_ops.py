@@ -76,7 +76,7 @@ def test_label_resumes_after_a_crash_between_renames(fresh_out, tmp_path):
     shutil.copytree(fresh_out, done)
     label_dataset(done)
     # The crash: shard 0 already renamed to its labelled version, index.json not yet rewritten.
-    shard = "shards/data-00000.parquet"
+    shard = open_dataset(fresh_out).files[0].relative_to(fresh_out).as_posix()  # a split shard: the rows' one copy
     shutil.copyfile(done / shard, fresh_out / shard)
     (fresh_out / ".label-journal.json").write_text(json.dumps({"files": {shard: (done / shard).stat().st_size}}))
     with pytest.raises(RigbenchError, match="half-written"):
@@ -89,9 +89,10 @@ def test_label_resumes_after_a_crash_between_renames(fresh_out, tmp_path):
 def test_label_refuses_missing_or_half_written(fresh_out, tmp_path, capsys):
     with pytest.raises(RigbenchError, match="no such dataset folder"):
         label_dataset(tmp_path / "nope")
-    shard = fresh_out / "shards" / "data-00001.parquet"
+    shard = open_dataset(fresh_out).files[1]
     shard.write_bytes(shard.read_bytes()[:-100])
-    with pytest.raises(RigbenchError, match=r"half-written dataset: shards/data-00001\.parquet"):
+    name = shard.relative_to(fresh_out).as_posix().replace(".", r"\.")
+    with pytest.raises(RigbenchError, match=f"half-written dataset: {name}"):
         label_dataset(fresh_out)
     (fresh_out / "index.json").unlink()
     assert main(["label", str(fresh_out)]) == 1

@@ -135,7 +135,7 @@ def test_bad_input_is_one_line(labelled, tmp_path, capsys):
         assert main(argv) == 1, argv
         err = capsys.readouterr().err.strip()
         assert message in err and "\n" not in err, (argv, err)
-    (labelled / "shards" / "data-00000.parquet").unlink()
+    open_dataset(labelled).files[0].unlink()  # a split dataset's rows are its split shards
     assert main(["tokenize", str(labelled)]) == 1
     assert "half-written dataset" in capsys.readouterr().err
     with pytest.raises(RigbenchError, match="not a complete rigbench dataset"):
