@@ -1,35 +1,35 @@
-"""Curation benchmark: assets/s with 1 and 2 workers, peak memory, overhead beyond loading.
+"""Curation benchmark: per-stage CPU before/after, fixed cost, assets/s, peak RSS, disk, scale.
 
-Usage: python bench/bench_curate.py [--corpus DIR] [--synth N] [--workers 1,2] [--ray]
+Usage: python bench/bench_curate.py [--corpus DIR] [--synth N] [--workers 1,2] [--baseline DIR]
+                                    [--sections stages,fixed,scale,disk] [--rounds 3]
 
-For the shared corpus and (when ``rigbench synth`` is available) N synthetic
-assets with injected defects, runs ``rigbench curate`` as a subprocess into
-a fresh folder once per worker count and prints:
+``--baseline DIR``: a checkout of an older rigbench (e.g. ``git worktree add
+/tmp/base <commit>``). Every "before / after" figure runs both trees in this
+one run, alternating (``--rounds`` times, best kept), so both see the same
+machine load. CPU time is the figure to compare on a shared machine.
 
-- assets/s: asset inputs (files handed to a loader) / wall seconds of the
-  command, start-up included;
-- peak memory: the largest summed RSS of the command's process tree
-  (parent, fork server, workers), polled every 20 ms;
-- work beyond loading: sum over files of (per-file total - load) / sum of
-  load, from the manifest's timings (filters, categories, sampling,
-  fingerprint inside the workers);
-- startup: wall time of a run over one tiny file (interpreter, imports,
-  fork server, worker warm-up): paid once per run, whatever its size;
-- pipeline overhead: (wall - startup) x workers - sum of per-file totals
-  (hashing, IPC, cache writes, shards, manifest, report), per asset and as
-  a fraction of the load time;
-- per-stage in-process times (hash, load, filters, category, sampling,
-  fingerprint, cache write, shard write) over the accepted assets among
-  the first 300 inputs, and their sum beyond loading as a fraction of the
-  load time (the acceptance target: under 20%); the same in CPU time;
-- resume: a rerun over the finished folder (everything from the cache);
-- for synth: each injected defect's manifest reason against the expected
-  one, and clean assets rejected (should be 0).
+Sections:
+
+- stages: per-file CPU ms per stage (hash, load, filters, category,
+  sampling, fingerprint, cache write, shard write) over the accepted corpus
+  FBX/GLB inputs, in a fresh interpreter per tree, and their sum: the
+  per-file work;
+- fixed: ``rigbench curate`` over the first 20 corpus FBX/GLB files with one
+  worker: wall time, the per-file work inside the worker (manifest
+  ``total_s``) and wall - work (start-up, imports, worker start, shards,
+  report); also the CPU of the whole process tree, and ``rigbench --help``;
+- scale: assets/s and peak RSS (largest process, and the whole tree) at
+  each worker count, on the corpus and on N synthetic assets (with defects:
+  each defect's reason is checked against the expected one);
+- disk: the synthetic set curated and split: the dataset folder against one
+  copy of its rows, and an extrapolation to 82,633 accepted assets (CPU
+  hours at N workers, GB on disk).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -42,40 +42,53 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
+PAPER_ACCEPTED, PAPER_INPUTS = 82_633, 150_000  # the paper's curated set, out of 150,000+ inputs
 
 
-def _tree_rss(pid: int) -> int:
-    """Summed RSS in bytes of ``pid`` and all its descendants (Linux /proc)."""
-    children: dict[int, list[int]] = {}
-    rss: dict[int, int] = {}
+def _proc_table() -> dict[int, tuple[int, int, float]]:
+    """pid -> (parent pid, RSS bytes, CPU seconds) of every process (Linux /proc)."""
+    page, tick = os.sysconf("SC_PAGE_SIZE"), os.sysconf("SC_CLK_TCK")
+    out = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
         try:
             with open(f"/proc/{entry}/stat") as fh:
-                fields = fh.read().rsplit(")", 1)[1].split()
-            children.setdefault(int(fields[1]), []).append(int(entry))
-            rss[int(entry)] = int(fields[21]) * os.sysconf("SC_PAGE_SIZE")
+                f = fh.read().rsplit(")", 1)[1].split()
+            out[int(entry)] = (int(f[1]), int(f[21]) * page, (int(f[11]) + int(f[12])) / tick)
         except (OSError, IndexError, ValueError):
             continue
-    total, stack = 0, [pid]
+    return out
+
+
+def _tree(pid: int, table: dict[int, tuple[int, int, float]]) -> list[int]:
+    children: dict[int, list[int]] = {}
+    for p, (ppid, _, _) in table.items():
+        children.setdefault(ppid, []).append(p)
+    found, stack = [], [pid]
     while stack:
         p = stack.pop()
-        total += rss.get(p, 0)
+        found.append(p)
         stack.extend(children.get(p, []))
-    return total
+    return found
 
 
-def run_curate(raw: Path, out: Path, args: list[str]) -> tuple[float, int, str]:
-    """(wall seconds, peak tree RSS bytes, summary line) of one ``rigbench curate``."""
+def run(cmd: list[str], tree: Path) -> dict:
+    """Run ``cmd`` with ``tree``'s rigbench; wall s, CPU s of its process tree, peak RSS (tree, one process)."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "rigbench.cli", "curate", str(raw), str(out), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    peak = [0]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tree, env=env)
+    stats = {"peak_tree": 0, "peak_proc": 0, "cpu": {}}
 
     def poll() -> None:
         while proc.poll() is None:
-            peak[0] = max(peak[0], _tree_rss(proc.pid))
+            table = _proc_table()
+            pids = _tree(proc.pid, table)
+            stats["peak_tree"] = max(stats["peak_tree"], sum(table[p][1] for p in pids if p in table))
+            for p in pids:
+                if p in table:
+                    stats["peak_proc"] = max(stats["peak_proc"], table[p][1])
+                    stats["cpu"][p] = max(stats["cpu"].get(p, 0.0), table[p][2])
             time.sleep(0.02)
 
     th = threading.Thread(target=poll, daemon=True)
@@ -84,47 +97,49 @@ def run_curate(raw: Path, out: Path, args: list[str]) -> tuple[float, int, str]:
     wall = time.perf_counter() - t0
     th.join()
     if proc.returncode != 0:
-        raise SystemExit(f"curate failed ({proc.returncode}): {stderr.strip()[-500:]}")
-    return wall, peak[0], stdout.strip().splitlines()[-1]
+        raise SystemExit(f"{' '.join(cmd[:4])} failed ({proc.returncode}): {stderr.strip()[-500:]}")
+    return {"wall": wall, "cpu": sum(stats["cpu"].values()), "peak_tree": stats["peak_tree"],
+            "peak_proc": stats["peak_proc"], "stdout": stdout}
 
 
-def startup_seconds(tmp: Path, w: int, extra: list[str]) -> float:
-    """Wall time of a run over one tiny file: the fixed cost (interpreter, imports, fork server, warm-up)."""
-    raw = tmp / "one"
+def curate(raw: Path, out: Path, args: list[str], tree: Path = ROOT) -> dict:
+    shutil.rmtree(out, ignore_errors=True)
+    r = run([sys.executable, "-m", "rigbench.cli", "curate", str(raw), str(out), *args], tree)
+    m = pq.read_table(out / "manifest.parquet").to_pylist()
+    r["inputs"] = sum(1 for x in m if x["total_s"] is not None)
+    r["work"] = sum(x["total_s"] or 0 for x in m)
+    return r
+
+
+def _du(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def _fbx_glb_raw(corpus: Path, tmp: Path, limit: int | None = None) -> Path:
+    """A folder of symlinks to the corpus's Quaternius FBX and GLB files (never copies)."""
+    raw = tmp / f"fbx-glb-{limit or 'all'}"
+    files = sorted(corpus.glob("quaternius-fbx/*/*.fbx")) + sorted(corpus.glob("quaternius-glb/*/*.glb"))
+    if limit:  # half FBX, half GLB
+        fbx = [f for f in files if f.suffix == ".fbx"][: limit // 2]
+        files = fbx + [f for f in files if f.suffix == ".glb"][: limit - len(fbx)]
     raw.mkdir(exist_ok=True)
-    (raw / "x.obj").write_text("v 0 0 0\n")
-    shutil.rmtree(tmp / "one-out", ignore_errors=True)
-    return run_curate(raw, tmp / "one-out", ["--workers", str(w), *extra])[0]
+    for f in files:
+        link = raw / f"{f.parent.name}__{f.name}"
+        if not link.exists():
+            link.symlink_to(f)
+    return raw
 
 
-def bench(name: str, raw: Path, workers: list[int], tmp: Path, extra: list[str]) -> Path:
-    print(f"\n== {name}: {raw}")
-    print(f"{'workers':>7} {'assets':>6} {'wall s':>7} {'assets/s':>8} {'peak MB':>8} {'load ms':>8} "
-          f"{'beyond load':>11} {'startup s':>9} {'pipeline ms/asset':>17} {'pipeline/load':>13}")
-    out = tmp
-    for w in workers:
-        out = tmp / f"{name}-w{w}"
-        start = startup_seconds(tmp, w, extra)
-        wall, peak, _ = run_curate(raw, out, ["--workers", str(w), *extra])
-        m = pq.read_table(out / "manifest.parquet").to_pylist()
-        timed = [r for r in m if r["total_s"] is not None]
-        n = len(timed)
-        load = sum(r["load_s"] or 0 for r in timed)
-        total = sum(r["total_s"] for r in timed)
-        # Beyond the per-file work and the fixed start-up: hashing, IPC, cache, shards, report.
-        pipeline = max(0.0, (wall - start) * w - total)
-        print(f"{w:7d} {n:6d} {wall:7.2f} {n / wall:8.1f} {peak / 2**20:8.0f} {1e3 * load / n:8.1f} "
-              f"{(total - load) / load:11.0%} {start:9.2f} {1e3 * pipeline / n:17.1f} {pipeline / load:13.0%}")
-    wall, _, line = run_curate(raw, out, ["--workers", str(workers[-1]), *extra])
-    print(f"resume (all cached): {wall:.2f} s  [{line}]")
-    return out
+def _trees(baseline: str | None) -> list[tuple[str, Path]]:
+    return ([("before", Path(baseline).resolve())] if baseline else []) + [("after", ROOT)]
 
 
-def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
+def stages(raw: Path, limit: int = 300, repeats: int = 3, quiet: bool = False) -> dict[str, float]:
     """Per-stage times over the accepted assets among the first ``limit`` inputs, in this process.
 
-    Every stage a file goes through beyond loading, as the pipeline runs
-    it: the parent's input hash, the worker's filters, category, sampling
+    Returns CPU ms per accepted asset per stage (and ``n``). Every stage
+    a file goes through beyond loading, as the pipeline runs it: the
+    parent's input hash, the worker's filters, category, sampling
     (with normalizing) and fingerprint, the worker's cache write (row build
     included) and the parent's shard write. Each stage's time is its best
     of ``repeats`` runs (the machine may be shared). Overhead = the sum of
@@ -198,7 +213,7 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
                 for r in accepted]
         (tot["shard write"], cpu["shard write"]), _ = best(lambda: write_shards(Path(tmp), iter(rows), 256 << 20))
     n = len(accepted)
-    if n:
+    if n and not quiet:
         beyond = sum(v for k, v in tot.items() if k != "load")
         print(f"per-stage ms/asset over {n} accepted assets (in-process, best of {repeats}): "
               + ", ".join(f"{k} {1e3 * v / n:.2f}" for k, v in tot.items())
@@ -206,6 +221,85 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3) -> None:
         beyond = sum(v for k, v in cpu.items() if k != "load")
         print("  the same in CPU ms/asset: " + ", ".join(f"{k} {1e3 * v / n:.2f}" for k, v in cpu.items())
               + f"; beyond load {1e3 * beyond / n:.2f} ms = {beyond / cpu['load']:.0%} of load")
+    return {"n": n, **{k: 1e3 * v / max(n, 1) for k, v in cpu.items()}}
+
+
+def stage_compare(raw: Path, trees: list[tuple[str, Path]], rounds: int) -> None:
+    """Per-file CPU ms per stage, each tree in its own interpreter, alternating; best of ``rounds``."""
+    best: dict[str, dict[str, float]] = {}
+    for _ in range(rounds):
+        for name, tree in trees:
+            r = run([sys.executable, str(ROOT / "bench" / "bench_curate.py"), "--stages-json", str(raw)], tree)
+            got = json.loads(r["stdout"].strip().splitlines()[-1])
+            best[name] = {k: min(v, best.get(name, {}).get(k, v)) for k, v in got.items()}
+    names = [n for n in best["after"] if n != "n"]
+    print(f"\n== per-file CPU ms per stage, {int(best['after']['n'])} accepted corpus FBX/GLB "
+          f"(best of {rounds} runs per tree, alternating)")
+    print(f"{'stage':>12} " + " ".join(f"{n:>8}" for n, _ in trees) + ("   ratio" if len(trees) > 1 else ""))
+    for k in [*names, "total"]:
+        vals = [sum(best[n][x] for x in names) if k == "total" else best[n][k] for n, _ in trees]
+        ratio = f" {vals[0] / vals[-1]:6.2f}x" if len(vals) > 1 and vals[-1] > 0 else ""
+        print(f"{k:>12} " + " ".join(f"{v:8.2f}" for v in vals) + ratio)
+
+
+def fixed_cost(raw20: Path, trees: list[tuple[str, Path]], rounds: int, tmp: Path) -> None:
+    """Wall and CPU of ``rigbench curate`` on 20 files (1 worker) minus the per-file work; ``--help``."""
+    print(f"\n== fixed cost: rigbench curate on {len(list(raw20.iterdir()))} corpus files, 1 worker "
+          f"(best of {rounds}, alternating)")
+    print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'tree CPU s':>10} {'CPU-work':>8} "
+          f"{'--help wall':>11} {'--help CPU':>10}")
+    best: dict[str, dict[str, float]] = {}
+    for _ in range(rounds):
+        for name, tree in trees:
+            r = curate(raw20, tmp / f"fixed-{name}", ["--workers", "1"], tree)
+            h = run([sys.executable, "-m", "rigbench.cli", "--help"], tree)
+            row = {"wall": r["wall"], "work": r["work"], "fixed": r["wall"] - r["work"], "cpu": r["cpu"],
+                   "cpu_fixed": r["cpu"] - r["work"], "help": h["wall"], "help_cpu": h["cpu"]}
+            best[name] = {k: min(v, best.get(name, {}).get(k, v)) for k, v in row.items()}
+    for name, _ in trees:
+        b = best[name]
+        print(f"{name:>7} {b['wall']:7.2f} {b['work']:7.2f} {b['fixed']:9.2f} {b['cpu']:10.2f} {b['cpu_fixed']:8.2f} "
+              f"{b['help']:11.2f} {b['help_cpu']:10.2f}")
+
+
+def scale(name: str, raw: Path, workers: list[int], tmp: Path, extra: list[str]) -> dict:
+    """assets/s, CPU per input and peak RSS at each worker count (this tree)."""
+    print(f"\n== scale, {name}: {raw}")
+    print(f"{'workers':>7} {'inputs':>6} {'wall s':>7} {'assets/s':>8} {'CPU s':>7} {'CPU ms/input':>12} "
+          f"{'peak MB, largest process':>24} {'peak MB, tree':>13}")
+    last = {}
+    for w in workers:
+        r = curate(raw, tmp / f"{name}-w{w}", ["--workers", str(w), *extra])
+        n = r["inputs"]
+        print(f"{w:7d} {n:6d} {r['wall']:7.2f} {n / r['wall']:8.1f} {r['cpu']:7.1f} {1e3 * r['cpu'] / n:12.1f} "
+              f"{r['peak_proc'] / 2**20:24.0f} {r['peak_tree'] / 2**20:13.0f}")
+        last = {**r, "out": tmp / f"{name}-w{w}", "workers": w}
+    return last
+
+
+def disk(raw: Path, trees: list[tuple[str, Path]], tmp: Path, scale_run: dict | None) -> None:
+    """The synth set curated then split: folder size against one copy of the rows; extrapolation."""
+    print(f"\n== disk: {raw.name} curated and split (1 copy of the rows = the curated shards)")
+    print(f"{'tree':>7} {'rows MB':>8} {'folder MB':>9} {'ratio':>6} {'cache MB':>8} {'accepted':>8}")
+    per_row = None
+    for name, tree in trees:
+        out = tmp / f"disk-{name}"
+        curate(raw, out, ["--workers", "2"], tree)
+        rows = _du(out / "shards")
+        run([sys.executable, "-m", "rigbench.cli", "split", str(out), "--stratify"], tree)
+        accepted = json.loads((out / "index.json").read_text())["counts"]["accepted"]
+        total, cache = _du(out), _du(out / ".cache") if (out / ".cache").exists() else 0
+        print(f"{name:>7} {rows / 1e6:8.1f} {total / 1e6:9.1f} {total / rows:6.2f} {cache / 1e6:8.1f} {accepted:8d}")
+        per_row = total / max(1, accepted)
+    if scale_run and per_row:
+        cpu_in = scale_run["cpu"] / scale_run["inputs"]
+        hours = cpu_in * PAPER_INPUTS / 3600
+        print(f"\nextrapolation to {PAPER_ACCEPTED:,} accepted of {PAPER_INPUTS:,} inputs, from the last scale run "
+              f"({scale_run['inputs']} inputs, {scale_run['workers']} workers; {1e3 * cpu_in:.1f} CPU ms per input):")
+        print(f"  CPU {hours:.1f} h; wall at 1/8/32/128 workers: "
+              + ", ".join(f"{hours / n:.2f} h" for n in (1, 8, 32, 128))
+              + f"; disk {per_row * PAPER_ACCEPTED / 1e9:.1f} GB (folder bytes per accepted asset x {PAPER_ACCEPTED:,};"
+                " synthetic meshes, so an estimate)")
 
 
 def check_synth(raw: Path, out: Path) -> None:
@@ -241,33 +335,51 @@ def check_synth(raw: Path, out: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--corpus", default=str(ROOT.parent / "shared" / "corpus"))
-    ap.add_argument("--synth", type=int, default=500, help="synthetic assets (0: skip)")
+    ap.add_argument("--synth", type=int, default=2000, help="synthetic assets for the scale section (0: skip)")
+    ap.add_argument("--disk-synth", type=int, default=300, help="synthetic assets for the disk section")
     ap.add_argument("--defects", type=float, default=0.2)
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--timeout", default="120")
+    ap.add_argument("--baseline", help="an older rigbench checkout to compare against (before / after)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--sections", default="stages,fixed,scale,disk")
+    ap.add_argument("--stages-json", help=argparse.SUPPRESS)  # internal: one tree's stage CPU as JSON
     args = ap.parse_args()
+    if args.stages_json:
+        print(json.dumps(stages(Path(args.stages_json), repeats=2, quiet=True)))
+        return
+    sections = set(args.sections.split(","))
     workers = [int(w) for w in args.workers.split(",")]
+    trees = _trees(args.baseline)
+    corpus = Path(args.corpus)
+    extra = ["--timeout", args.timeout]
     tmp = Path(tempfile.mkdtemp(prefix="bench_curate_"))
     try:
-        extra = ["--timeout", args.timeout]
-        if Path(args.corpus).is_dir():
-            bench("corpus", Path(args.corpus), workers, tmp, extra)
-            stages(Path(args.corpus))
-        if args.synth:
-            raw = tmp / "synth-raw"
-            t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "rigbench.cli", "synth", str(raw), "--n", str(args.synth),
-                                  "--defects", str(args.defects), "--seed", "7"], capture_output=True, text=True,
-                                 cwd=ROOT)
-            if res.returncode != 0:
-                print(f"\nsynth unavailable ({res.stderr.strip().splitlines()[-1:]}); skipping synthetic assets")
-            else:
-                print(f"\n(synth: {args.synth} assets written in {time.perf_counter() - t0:.1f} s)")
-                out = bench("synth", raw, workers, tmp, extra)
-                stages(raw)
-                check_synth(raw, out)
+        if corpus.is_dir() and "stages" in sections:
+            stage_compare(_fbx_glb_raw(corpus, tmp), trees, args.rounds)
+        if corpus.is_dir() and "fixed" in sections:
+            fixed_cost(_fbx_glb_raw(corpus, tmp, 20), trees, args.rounds, tmp)
+        last = None
+        if "scale" in sections:
+            if corpus.is_dir():
+                scale("corpus", corpus, workers, tmp, extra)
+            if args.synth:
+                raw = synth(tmp / "synth-raw", args.synth, args.defects)
+                last = scale(f"synth-{args.synth}", raw, workers, tmp, extra)
+                check_synth(raw, last["out"])
+                shutil.rmtree(tmp / "synth-raw", ignore_errors=True)
+        if "disk" in sections and args.disk_synth:
+            disk(synth(tmp / "disk-raw", args.disk_synth, 0.0), trees, tmp, last)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def synth(raw: Path, n: int, defects: float) -> Path:
+    t0 = time.perf_counter()
+    run([sys.executable, "-m", "rigbench.cli", "synth", str(raw), "--n", str(n), "--defects", str(defects),
+         "--seed", "7"], ROOT)
+    print(f"\n(synth: {n} assets written in {time.perf_counter() - t0:.1f} s)")
+    return raw
 
 
 if __name__ == "__main__":
