@@ -31,6 +31,9 @@ SKIP = frozenset({
     "LayerElementColor", "LayerElementSmoothing", "LayerElementMaterial", "LayerElementTexture",
     "LayerElementVisibility", "LayerElementEdgeCrease", "LayerElementPolygonGroup",
     "Edges", "Version5", "GeometryUVInfo", "TextureUV", "TextureUVVerticeIndex", "Normals",
+    # Per-object bookkeeping no reader looks at (about a fifth of the records a parse keeps).
+    "Version", "MultiLayer", "MultiTake", "Shading", "Culling", "UserData", "TypeFlags",
+    "TransformAssociateModel", "SceneInfo",
 })
 _TEXT_HEAD = 4096
 
