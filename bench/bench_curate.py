@@ -243,22 +243,32 @@ def stage_compare(raw: Path, trees: list[tuple[str, Path]], rounds: int) -> None
 
 
 def fixed_cost(raw20: Path, trees: list[tuple[str, Path]], rounds: int, tmp: Path) -> None:
-    """Wall and CPU of ``rigbench curate`` on 20 files (1 worker) minus the per-file work; ``--help``."""
+    """``rigbench curate`` on 20 files (1 worker): wall, per-file work, wall - work; a 1-file run; ``--help``.
+
+    The per-file work is the manifest's ``total_s`` (wall inside the worker).
+    The fixed cost proper is measured on a run over one tiny file (no asset):
+    interpreter, imports, fork server, worker warm-up, shards, report; its
+    CPU is the CPU of the whole process tree.
+    """
+    one = tmp / "one-file"
+    one.mkdir(exist_ok=True)
+    (one / "x.obj").write_text("v 0 0 0\n")
     print(f"\n== fixed cost: rigbench curate on {len(list(raw20.iterdir()))} corpus files, 1 worker "
-          f"(best of {rounds}, alternating)")
-    print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'tree CPU s':>10} {'CPU-work':>8} "
+          f"(best of {rounds}, alternating); and on 1 tiny file; and --help")
+    print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'1-file wall':>11} {'1-file CPU':>10} "
           f"{'--help wall':>11} {'--help CPU':>10}")
     best: dict[str, dict[str, float]] = {}
     for _ in range(rounds):
         for name, tree in trees:
             r = curate(raw20, tmp / f"fixed-{name}", ["--workers", "1"], tree)
+            o = curate(one, tmp / f"fixed1-{name}", ["--workers", "1"], tree)
             h = run([sys.executable, "-m", "rigbench.cli", "--help"], tree)
-            row = {"wall": r["wall"], "work": r["work"], "fixed": r["wall"] - r["work"], "cpu": r["cpu"],
-                   "cpu_fixed": r["cpu"] - r["work"], "help": h["wall"], "help_cpu": h["cpu"]}
+            row = {"wall": r["wall"], "work": r["work"], "fixed": r["wall"] - r["work"], "one": o["wall"],
+                   "one_cpu": o["cpu"], "help": h["wall"], "help_cpu": h["cpu"]}
             best[name] = {k: min(v, best.get(name, {}).get(k, v)) for k, v in row.items()}
     for name, _ in trees:
         b = best[name]
-        print(f"{name:>7} {b['wall']:7.2f} {b['work']:7.2f} {b['fixed']:9.2f} {b['cpu']:10.2f} {b['cpu_fixed']:8.2f} "
+        print(f"{name:>7} {b['wall']:7.2f} {b['work']:7.2f} {b['fixed']:9.2f} {b['one']:11.2f} {b['one_cpu']:10.2f} "
               f"{b['help']:11.2f} {b['help_cpu']:10.2f}")
 
 

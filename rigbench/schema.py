@@ -2,7 +2,7 @@
 
 Writers, readers and tests import these; nothing else spells a column.
 
-Shard rows (``OUT/shards/*.parquet``, ``OUT/splits/{split}-*.parquet``) hold
+Shard rows (``OUT/shards/*.parquet``, or once split ``OUT/splits/{split}-*.parquet``) hold
 coordinates in the **normalized frame** (mesh bbox centred, longest side 1:
 the frame of models and metrics); ``center`` and ``scale`` map them back to
 the canonical frame (Y up, metres): ``x_m = x * scale + center``.
@@ -25,7 +25,11 @@ __all__ = [
     "results_schema",
 ]
 
-SCHEMA_VERSION = 1
+# 2: every row stored once (a split moves the rows into the split shards and the curated
+# index.json says "rows_in": "splits"; a finished curation leaves no resume cache); shard
+# encoding: statistics on the flat columns only, BYTE_STREAM_SPLIT points, zstd level 1.
+# Columns and types are those of 1, and version-1 folders read as before.
+SCHEMA_VERSION = 2
 
 _XYZ32 = pa.list_(pa.float32(), 3)
 _TRI32 = pa.list_(pa.int32(), 3)

@@ -14,7 +14,7 @@ from rigbench.dataset.reader import open_dataset
 from rigbench.dataset.rows import row_batch, row_nbytes, rows_table
 from rigbench.dataset.shards import ROW_GROUP_ROWS, ShardStream, parse_size, write_index, write_manifest, write_shards
 from rigbench.errors import RigbenchError
-from rigbench.schema import MANIFEST_SCHEMA, SHARD_SCHEMA
+from rigbench.schema import MANIFEST_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA
 
 
 def fake_row(k: int, n_points: int = 16) -> dict:
@@ -168,7 +168,8 @@ def test_open_dataset_checks_the_index(tmp_path):
     m = ds.manifest()
     assert m.schema.equals(MANIFEST_SCHEMA) and m.column("path").to_pylist() == ["a", "b"]
     index = json.loads((tmp_path / "index.json").read_text())
-    assert index["kind"] == "curated" and index["schema_version"] == 1 and index["files"][0]["rows"] == 3
+    assert index["kind"] == "curated" and index["schema_version"] == SCHEMA_VERSION == 2
+    assert index["files"][0]["rows"] == 3
     (tmp_path / entries[0]["path"]).write_bytes(b"truncated")
     with pytest.raises(RigbenchError, match=r"half-written dataset: shards/data-00000\.parquet has 9 bytes"):
         open_dataset(tmp_path)
