@@ -110,7 +110,7 @@ def animal_classes(tree: Tree, lat: np.ndarray, fwd: np.ndarray, lat_axis: int, 
         allowed[0] = True
     path = longest_path(tree, allowed, np.eye(3)[2 - lat_axis] + [0, 0.5, 0])
     ends = path[0], path[-1]
-    if not aquatic and abs(y[ends[0]] - y[ends[1]]) > 0.1 * height:
+    if not aquatic and abs(y[ends[0]] - y[ends[1]]) > 0.05 * height:
         head_first = y[ends[0]] > y[ends[1]]
     else:
         head_first = fwd[ends[0]] >= fwd[ends[1]]

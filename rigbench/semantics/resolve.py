@@ -10,9 +10,16 @@ joined result and overrule names that contradict it:
   one per side that the shape finds as the arm (else the one on the spine,
   else the shallowest) stays and the others (an arm on the head, a second
   arm on one side) become accessories;
+- a humanoid has two legs: where more than two leg chains are named and
+  fewer than two arms, a leg-named chain the shape finds as an arm is the
+  arm (a duplicated leg reused as an arm, ``L.UpperLeg.001``);
 - a humanoid has one pelvis, where the legs attach (unless that joint is a
   root at the ground): other pelvis-named joints above it are root, below it
-  spine.
+  spine; nameless joints between the root and the pelvis are root, and
+  nameless joints outside the body (off the root, beside the pelvis's chain)
+  whose subtree holds no named body part are accessories (a prop's bone);
+- a generic finger name (``Fingers``) takes the first finger (index, middle,
+  ring, pinky) that no specifically named finger chain of the same arm has.
 
 Joints the file's own map labelled (signal "file map") are never changed.
 Pure numpy; the lists are edited in place.
@@ -55,8 +62,11 @@ def resolve_humanoid(skeleton: Skeleton, out: list[str], signal: list[str], deta
         a = out[par[k]]
         if out[k] in ARM | FINGERS | LEG and classes[a] != "main":
             _set(out, signal, detail, k, a, f"limb-shaped part hanging off a {a}")
+    _two_legs(tree, out, signal, detail, structural)
     _two_arms(skeleton, tree, out, signal, detail, structural)
     _one_pelvis(tree, out, signal, detail, structural)
+    _outside_body(tree, out, signal, detail)
+    _generic_fingers(skeleton, tree, out, signal, detail)
     if "head" not in out:  # a humanoid has a head: the top of a neck chain that names none
         tops = [k for k in range(n) if out[k] == "neck" and not any(out[c] == "neck" for c in tree.children[k])]
         if tops:
@@ -123,3 +133,74 @@ def _one_pelvis(tree: Tree, out: list[str], signal: list[str], detail: list[str]
     for k in pelvises:
         if k != keeper:
             _set(out, signal, detail, k, "root" if k in above else "spine", "one pelvis, where the legs attach")
+
+
+_LEG_TO_ARM = {"upper_leg": "upper_arm", "lower_leg": "lower_arm", "foot": "hand", "toe": "hand"}
+
+
+def _two_legs(tree: Tree, out: list[str], signal: list[str], detail: list[str], structural: list[str]) -> None:
+    par = tree.par
+    thighs = [k for k in range(1, len(out)) if out[k] in LEG and out[par[k]] not in LEG]
+    arms = [k for k in range(1, len(out)) if out[k] in ARM and out[par[k]] not in ARM | FINGERS]
+    if len(thighs) <= 2 or len(arms) >= 2:
+        return
+    for k in thighs:
+        if structural[k] in ("shoulder", "upper_arm"):
+            for j in tree.subtree(k):
+                if out[j] in LEG:
+                    _set(out, signal, detail, j, _LEG_TO_ARM[out[j]], "leg-named chain shaped as an arm: two legs")
+
+
+def _outside_body(tree: Tree, out: list[str], signal: list[str], detail: list[str]) -> None:
+    classes = taxonomy()["humanoid"]["classes"]
+    pelvis = [k for k in range(len(out)) if out[k] == "pelvis"]
+    if len(pelvis) != 1:
+        return
+    above = tree.chain_to(0, pelvis[0])[:-1]
+    for k in above:  # the chain from the root down to the pelvis
+        if signal[k] == "structure" and not detail[k] and classes[out[k]] != "main":
+            _set(out, signal, detail, k, "root", "between the root and the pelvis")
+    body = set(above) | set(tree.subtree(pelvis[0]))
+    named = [signal[k] == "name" and classes[out[k]] == "main" and out[k] != "root" for k in range(len(out))]
+    for k in range(1, len(out)):
+        if k in body or k in above or out[k] == "root" or classes[out[k]] != "main":
+            continue
+        if signal[k] == "structure" and not detail[k] and tree.par[k] in body \
+                and not any(named[j] for j in tree.subtree(k)):
+            for j in tree.subtree(k):
+                if signal[j] == "structure" and not detail[j]:
+                    _set(out, signal, detail, j, "accessory", "a nameless part outside the body")
+
+
+_FINGER_ORDER = ("index", "middle", "ring", "pinky")
+
+
+def _generic_fingers(skeleton: Skeleton, tree: Tree, out: list[str], signal: list[str], detail: list[str]) -> None:
+    par = tree.par
+    tops = [k for k in range(1, len(out)) if out[k] in FINGERS and out[par[k]] not in FINGERS]
+    if not tops:
+        return
+
+    def arm(k: int) -> int:  # the lower arm (else upper arm) the finger chain belongs to
+        while k >= 0 and out[k] not in ("lower_arm", "upper_arm"):
+            k = par[k]
+        return k
+
+    def generic(k: int) -> bool:
+        w = set(normalize_name(skeleton.names[k]).words)
+        return bool(w & {"finger", "fingers", "digit"}) and not w & {"thumb", "index", "middle", "ring", "pinky",
+                                                                    "pointer", "pinkie", "little"}
+
+    for k in tops:
+        if not generic(k) or signal[k] == "file map":
+            continue
+        used = {out[j] for j in tops if j != k and arm(j) == arm(k) and not generic(j)}
+        if out[k] not in used:
+            continue
+        free = next((c for c in _FINGER_ORDER if c not in used), None)
+        if free is None:
+            continue
+        was = out[k]
+        for j in tree.subtree(k):
+            if out[j] == was:
+                _set(out, signal, detail, j, free, "generic finger name: the first finger no sibling names")
