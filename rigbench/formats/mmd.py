@@ -11,12 +11,17 @@ are left to curation's control-bone pruning, as for other formats.
 
 from __future__ import annotations
 
+import csv
+import dataclasses
 import struct
+import unicodedata
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import CorruptFileError, EmptyAssetError, LoadError, UnsupportedFeatureError, UnsupportedFormatError
+from ..resources import manifest_path, taxonomy
 from ..skeleton import RiggedAsset
 from .bones import assemble
 
@@ -67,11 +72,45 @@ def _asset(path: Path, asset_id: str, names: list[str], parents: np.ndarray, bon
     if bad.any():
         raise CorruptFileError(None, f"vertex weight on bone {int(wb[bad][0])}, out of range [0, {len(names)})")
     parents = np.where((parents >= 0) & (parents < len(names)), parents, -1)
-    return assemble(
+    asset = assemble(
         path, asset_id, "mmd", names=names, parents=parents.tolist(), positions=bone_pos * _FLIP,
         keep=np.ones(len(names), bool), vertices=verts * _FLIP, faces=faces[:, ::-1],
         weight_vertex=wv, weight_bone=wb, weight=ww, warnings=warnings,
     )
+    hints = mmd_hints(asset.skeleton.names)
+    return dataclasses.replace(asset, label_hints=hints) if hints else asset
+
+
+_STANDARD_SOURCE = "mmd standard"
+
+
+@lru_cache(maxsize=1)
+def _standard_bones() -> dict[str, str]:
+    """NFKC bone name -> humanoid class for MMD's standard skeleton: the rows of
+    ``manifests/aliases/mmd.csv`` whose class is a main-body class (センター, 上半身, 左腕,
+    左ひじ, 左親指１, ...) plus the standard IK bones (左足ＩＫ). Hair, skirt, sleeve and
+    ribbon rows are naming habits, not the standard skeleton: names decide those."""
+    main = {c for c, g in taxonomy()["humanoid"]["classes"].items() if g == "main"}
+    out: dict[str, str] = {}
+    with (manifest_path("aliases") / "mmd.csv").open(encoding="utf-8", newline="") as f:
+        for row in csv.DictReader(f):
+            name = unicodedata.normalize("NFKC", row["name"])
+            if row["class"] in main or name.endswith("IK"):
+                out[name] = row["class"]
+    return out
+
+
+def mmd_hints(names) -> tuple[tuple[str, str, str], ...]:
+    """(joint name, class, "mmd standard") for each joint named with an MMD standard bone
+    name (full- and half-width forms alike): the model's own humanoid map, as
+    ``RiggedAsset.label_hints`` carries it."""
+    table = _standard_bones()
+    out = []
+    for name in names:
+        cls = table.get(unicodedata.normalize("NFKC", name).strip())
+        if cls is not None:
+            out.append((name, cls, _STANDARD_SOURCE))
+    return tuple(out)
 
 
 class _Pmx:

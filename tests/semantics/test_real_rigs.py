@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from rigbench.formats.gltf.vrm import vrm_hints
+from rigbench.formats.mmd import mmd_hints
 from rigbench.formats.reading import load
 from rigbench.semantics.labels import RuleLabeler, label_asset
 from rigbench.skeleton import Skeleton
@@ -165,6 +166,50 @@ def test_vrm1_humanoid_and_spring_groups():
     assert vrm_hints({"extensions": {"VRM": {"humanoid": "broken"}}}, 10) == []
     v0 = {"extensions": {"VRM": {"secondaryAnimation": {"boneGroups": [{"comment": "ribbon", "bones": [4, 50]}]}}}}
     assert vrm_hints(v0, 10) == [(4, "ribbon", "vrm0 spring ribbon")]
+
+
+_MMD = {"Root": "センター", "Hips": "下半身", "Abdomen": "上半身", "Torso": "上半身2", "Neck": "首", "Head": "頭",
+        "Shoulder": "肩", "UpperArm": "腕", "LowerArm": "ひじ", "Hand": "手首", "UpperLeg": "足", "LowerLeg": "ひざ",
+        "Foot": "足首", "Index": "人指", "Middle": "中指", "Ring": "薬指", "Pinky": "小指", "Thumb": "親指"}
+
+
+def _mmd_name(name: str) -> str:
+    """A Quaternius name in MMD's standard spelling: 左/右 first, full-width digits on the left side and
+    half-width on the right (both occur), the thumb counted from ０; "Chest" keeps its name (not standard)."""
+    base, _, side = name.partition(".")
+    digits = "".join(c for c in base if c.isdigit())
+    base = base.rstrip("0123456789")
+    if base not in _MMD:
+        return name
+    if digits and base == "Thumb":
+        digits = str(int(digits) - 1)
+    if side == "L":
+        digits = digits.translate(str.maketrans("0123456789", "０１２３４５６７８９"))
+    return ("左" if side == "L" else "右" if side == "R" else "") + _MMD[base] + digits
+
+
+def test_mmd_standard_bone_names_are_a_file_map(corpus):
+    """A real PMX: its センター is MMD's standard centre bone, labelled from the file's map; the
+    model's own bone (新規ボーン1, "new bone 1") is not standard and left to the rules."""
+    asset = load(corpus / "longtail/pmx/babylon-mmd__constraint_test.pmx")[0]
+    assert asset.skeleton.names == ("センター", "新規ボーン1")
+    assert asset.label_hints == (("センター", "root", "mmd standard"),)
+    e = label_asset(asset)
+    assert e.classes[0] == "root" and e.signals == ("file map", "structure") and e.details[0] == "mmd standard"
+
+
+def test_mmd_standard_map_labels_a_humanoid(corpus):
+    """A real humanoid rig renamed to MMD's standard bones labels as its hand labels say, every
+    standard bone (fingers, thumbs ０-２, both digit widths) from the map; Chest by its name."""
+    sk, expected = _rig(corpus, CASUAL, _mmd_name)
+    assert "左人指１" in sk.names and "右人指1" in sk.names and "左親指０" in sk.names
+    hints = mmd_hints(sk.names)
+    e = RuleLabeler().explain(sk, "humanoid", hints)
+    assert list(e.classes) == expected
+    mapped = {n for n, _, _ in hints}
+    assert len(mapped) == sk.n_joints - 1 - sum(n.endswith(("4.L", "4.R")) for n in sk.names)
+    assert all((s == "file map") == (n in mapped) for n, s in zip(sk.names, e.signals, strict=True))
+    assert e.classes[sk.names.index("Chest")] == "spine"
 
 
 class _Stub:
