@@ -140,7 +140,8 @@ _LEG_TO_ARM = {"upper_leg": "upper_arm", "lower_leg": "lower_arm", "foot": "hand
 
 def _two_legs(tree: Tree, out: list[str], signal: list[str], detail: list[str], structural: list[str]) -> None:
     par = tree.par
-    thighs = [k for k in range(1, len(out)) if out[k] in LEG and out[par[k]] not in LEG]
+    # Thigh-topped chains only: a lone foot under the root is an IK foot, not a third leg.
+    thighs = [k for k in range(1, len(out)) if out[k] == "upper_leg" and out[par[k]] not in LEG]
     arms = [k for k in range(1, len(out)) if out[k] in ARM and out[par[k]] not in ARM | FINGERS]
     if len(thighs) <= 2 or len(arms) >= 2:
         return
