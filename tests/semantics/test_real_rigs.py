@@ -39,18 +39,18 @@ def _scored(corpus, humanoid: bool) -> tuple[int, dict[str, tuple[int, int]]]:
 
 def test_humanoid_hand_labels_main_99_auxiliary_90(corpus):
     n, s = _scored(corpus, humanoid=True)
-    assert n >= 15
+    assert n >= 32  # 25 rigs of the developer corpus and 7 of the long-tail formats (.blend, Draco)
     (main_ok, main_n), (aux_ok, aux_n) = s["main"], s["auxiliary"]
-    assert main_n > 800 and aux_n > 50
+    assert main_n > 1050 and aux_n > 75
     assert main_ok / main_n >= 0.99, s
     assert aux_ok / aux_n >= 0.90, s
 
 
 def test_animal_hand_labels_95(corpus):
     n, s = _scored(corpus, humanoid=False)
-    assert n >= 10
+    assert n >= 22  # 17 of the developer corpus and 5 .blend animals
     ok, total = s["all"]
-    assert total > 400 and ok / total >= 0.95, s
+    assert total > 700 and ok / total >= 0.95, s
 
 
 def _rig(corpus, path: str, rename=None) -> tuple[Skeleton, list[str]]:
