@@ -256,7 +256,8 @@ class RiggedAsset:
     label_hints: per-joint semantic classes the file itself states, as
                (joint name, class, source) triples: a VRM humanoid map or its
                spring-bone groups (source "vrm0 humanoid", "vrm1 spring hair",
-               ...); empty for files that carry none. Not stored in shards.
+               ...), MMD standard bone names (source "mmd standard"); empty for
+               files that carry none. Not stored in shards.
     """
 
     asset_id: str

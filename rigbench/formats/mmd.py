@@ -7,6 +7,10 @@ stored, SDEF as its BDEF2 part, QDEF as its BDEF4 part (their linear
 weights). Every bone becomes a joint (names as stored: Japanese, decoded
 by the header's encoding); IK targets and control bones that skin nothing
 are left to curation's control-bone pruning, as for other formats.
+Bones named after MMD's standard skeleton (センター, 上半身, 左腕, 左ひじ, 左親指０,
+左足ＩＫ, ...) are the model's own humanoid map: ``mmd_hints`` puts them in
+``RiggedAsset.label_hints`` (source "mmd standard"), as the glTF reader does
+with a VRM humanoid map.
 """
 
 from __future__ import annotations
