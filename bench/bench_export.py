@@ -21,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rigbench.benchmark.exporting import export_inputs
+from rigbench.benchmark.hub.exporting import export_inputs
 from rigbench.curation.sampling import sample_surface
 from rigbench.schema import SPLIT_SCHEMA
 from rigbench.synth.assets import generate

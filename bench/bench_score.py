@@ -87,7 +87,7 @@ def end_to_end(pairs, taus) -> None:
     import pyarrow.parquet as pq
 
     from rigbench.benchmark.aggregate import summarize
-    from rigbench.benchmark.predictions import read_predictions
+    from rigbench.benchmark.hub.predictions import read_predictions
     from rigbench.benchmark.scoring import read_ground_truth, results_meta, score_predictions
     from rigbench.schema import SPLIT_SCHEMA
 

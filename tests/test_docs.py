@@ -204,7 +204,7 @@ def test_every_reason_code_is_documented():
 
 
 def test_every_scoring_failure_reason_is_documented():
-    from rigbench.benchmark.predictions import FAILURE_REASONS
+    from rigbench.benchmark.hub.predictions import FAILURE_REASONS
 
     text = _text("metrics.md")
     missing = sorted(c for c in FAILURE_REASONS if not _documented(c, text))

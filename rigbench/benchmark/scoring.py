@@ -30,11 +30,11 @@ import pyarrow.parquet as pq
 from ..dataset.reader import split_files
 from ..errors import RigbenchError
 from ..schema import results_schema
-from .frames import FRAMES, affine, fit_problem
-from .inputs import InputsIndex
+from .hub.frames import FRAMES, affine, fit_problem
+from .hub.inputs import InputsIndex
+from .hub.predictions import Prediction, PredictionSet
 from .metrics import DEFAULT_TAU, METRICS, PROTOCOLS, score_bones
 from .peer_preprocess import PEER_PREPROCESS, preprocess
-from .predictions import Prediction, PredictionSet
 
 __all__ = [
     "FRAMES",

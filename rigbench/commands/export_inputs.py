@@ -28,7 +28,7 @@ def export_inputs(
     """
     from rich.progress import track
 
-    from ..benchmark.exporting import export_inputs as run
+    from ..benchmark.hub.exporting import export_inputs as run
 
     summary = run(dataset, out, split=split, fmt=fmt, frame=frame,
                   progress=lambda it, n: track(it, total=n, description="exporting", transient=True))

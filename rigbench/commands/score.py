@@ -64,7 +64,7 @@ def _print_summary(summary: dict) -> None:
 
 def _inputs_for(preds: Path, inputs: Path | None):
     """The export-inputs index: ``--inputs``, else ``index.csv`` beside the predictions, else None."""
-    from ..benchmark.inputs import INDEX, read_inputs
+    from ..benchmark.hub.inputs import INDEX, read_inputs
 
     if inputs is not None:
         return read_inputs(inputs)
@@ -165,8 +165,8 @@ def score(
     from rich.progress import track
 
     from ..benchmark.aggregate import summarize
-    from ..benchmark.naming import make_resolver
-    from ..benchmark.predictions import read_predictions
+    from ..benchmark.hub.naming import make_resolver
+    from ..benchmark.hub.predictions import read_predictions
     from ..benchmark.scoring import read_ground_truth, results_meta, score_predictions, write_results
     from ..errors import RigbenchError
 

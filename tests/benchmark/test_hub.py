@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from rigbench.benchmark.inputs import read_inputs
+from rigbench.benchmark.hub.inputs import read_inputs
 from rigbench.benchmark.metrics import score_pair
 from rigbench.benchmark.scoring import read_ground_truth
 from rigbench.cli import main
@@ -183,7 +183,7 @@ def test_rignet_outputs_in_its_frame_score_perfectly(hub):
 
 def test_skeleton_only_files_load_as_predictions(corpus, tmp_path):
     """UniRig's outputs are skeleton-only FBX / GLB: no mesh, no skin. So are some corpus files."""
-    from rigbench.benchmark.readers import read_file
+    from rigbench.benchmark.hub.readers import read_file
     from rigbench.formats.writing import save
     from rigbench.skeleton import RiggedAsset, Skeleton
 

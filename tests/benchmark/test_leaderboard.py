@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from rigbench.benchmark import render
+from rigbench.benchmark.hub.predictions import PredictionSet, validate_skeleton
 from rigbench.benchmark.leaderboard import build_leaderboard, markdown_table, rank
-from rigbench.benchmark.predictions import PredictionSet, validate_skeleton
 from rigbench.benchmark.scoring import read_ground_truth, score_predictions, write_results
 from rigbench.cli import main
 from rigbench.errors import RigbenchError

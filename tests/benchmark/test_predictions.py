@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from rigbench.benchmark.predictions import (
+from rigbench.benchmark.hub.predictions import (
     FAILURE_REASONS,
     asset_id_from_name,
     parse_json_prediction,

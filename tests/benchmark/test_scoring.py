@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from rigbench.benchmark.aggregate import bootstrap_means, compare_results, paired_difference, summarize
+from rigbench.benchmark.hub.predictions import PredictionSet, read_predictions, validate_skeleton
 from rigbench.benchmark.metrics import score_pair
-from rigbench.benchmark.predictions import PredictionSet, read_predictions, validate_skeleton
 from rigbench.benchmark.scoring import (
     joint_bin,
     metric_columns,

@@ -7,7 +7,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from rigbench.benchmark.predictions import parse_json_prediction  # noqa: E402
+from rigbench.benchmark.hub.predictions import parse_json_prediction  # noqa: E402
 from rigbench.cli import main  # noqa: E402
 from rigbench.models.predict import level_range, resolve_cls, resolve_density  # noqa: E402
 from rigbench.models.train import load_run  # noqa: E402

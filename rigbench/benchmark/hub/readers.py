@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LoadError
-from ..skeleton import RiggedAsset
+from ...errors import LoadError
+from ...skeleton import RiggedAsset
 from .predictions import Prediction, fail, parse_json_prediction, validate_skeleton
 
 __all__ = ["KINDS", "canonical_skeleton", "classify", "read_file"]
@@ -45,7 +45,7 @@ _LOAD_REASONS = {"cyclic_hierarchy": "cyclic_hierarchy", "non_finite": "non_fini
 
 
 def _suffixes() -> list[tuple[str, str]]:
-    from ..formats.reading import loaders
+    from ...formats.reading import loaders
 
     table = [(s, "rig") for s in _TEXT] + [(".json", "json"), (".npz", "array"), (".npy", "array")]
     table += [(s, "asset") for s in loaders() if s != ".obj" and s not in _TEXT]
@@ -68,7 +68,7 @@ def canonical_skeleton(asset: RiggedAsset) -> tuple[np.ndarray, np.ndarray, int]
     defaults). When several trees are left, the join root at index 0 is
     dropped, its children becoming the roots of a forest.
     """
-    from ..curation.filters import FilterConfig, clean_asset
+    from ...curation.filters import FilterConfig, clean_asset
 
     if asset.skin is not None and len(asset.skin):
         asset, _ = clean_asset(asset, FilterConfig(renormalize_weights=False))
@@ -85,7 +85,7 @@ def _from_asset(asset_id: str, source: str, asset: RiggedAsset) -> Prediction:
 
 
 def _rig(asset_id: str, source: str, data: bytes) -> Prediction:
-    from ..formats.rignet import parse_rig
+    from ...formats.rignet import parse_rig
 
     if not data.strip():
         return fail(asset_id, source, "empty_file", "the file is empty")
@@ -148,7 +148,7 @@ def _arrays(asset_id: str, source: str, data: bytes, npz: bool) -> Prediction:
 
 
 def _asset(asset_id: str, path: Path, source: str) -> Prediction:
-    from ..formats.reading import load
+    from ...formats.reading import load
 
     if path.stat().st_size == 0:
         return fail(asset_id, source, "empty_file", "the file is empty")

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import RigbenchError
+from ...errors import RigbenchError
 from .inputs import InputEntry
 
 __all__ = ["FRAMES", "INPUT_FRAMES", "PEER_FRAMES", "affine", "fit_problem", "peer_to_input"]

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RigbenchError
+from ...errors import RigbenchError
 
 __all__ = ["COLUMNS", "INDEX", "META", "InputEntry", "InputsIndex", "read_inputs", "short_names", "source_stem"]
 

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from ..dataset.reader import split_files
-from ..errors import RigbenchError
+from ...dataset.reader import split_files
+from ...errors import RigbenchError
 from .inputs import COLUMNS, INDEX, META, InputEntry, short_names
 
 __all__ = ["EXPORT_FORMATS", "EXPORT_FRAMES", "ExportSummary", "export_inputs", "write_glb", "write_obj",
@@ -120,8 +120,8 @@ def export_inputs(root: str | Path, out: str | Path, *, split: str = "test", fmt
     Raises a one-line ``RigbenchError`` for an unknown format or frame, a
     folder that is not a curated dataset or has no such split.
     """
-    from ..dataset.bins import bin_labels, joint_bins
-    from ..dataset.generations import dataset_fingerprint, split_fingerprint
+    from ...dataset.bins import bin_labels, joint_bins
+    from ...dataset.generations import dataset_fingerprint, split_fingerprint
 
     if fmt not in EXPORT_FORMATS:
         raise RigbenchError(f"--format must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RigbenchError
-from ..skeleton import topological_order
+from ...errors import RigbenchError
+from ...skeleton import topological_order
 
 __all__ = [
     "FAILURE_REASONS",
@@ -181,7 +181,7 @@ def _identity(key: str) -> tuple[str | None, str]:
 
 
 def _read_folder(folder: Path, resolve: Resolver) -> PredictionSet:
-    from ..dataset.outputs import is_bookkeeping
+    from ...dataset.outputs import is_bookkeeping
     from .inputs import META
     from .readers import classify, read_file
 
