@@ -21,6 +21,7 @@ __all__ = [
     "UNIRIG_SAMPLES",
     "bone_pairs",
     "bone_segments",
+    "midpoint_nodes",
     "min_dist_points_to_segments",
     "sample_bones_midpoint",
     "sample_bones_rignet",
@@ -133,6 +134,13 @@ def sample_segments_midpoint(
     over the skeleton by arc length. When the total length is 0 (one joint, or
     all joints coincide) every node gets weight 1: the mean over the points.
     """
+    return midpoint_nodes(heads, tails, step)[:2]
+
+
+def midpoint_nodes(
+    heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``sample_segments_midpoint`` plus (S,) the index of the bone each node lies on."""
     length = np.sqrt(np.sum((tails - heads) ** 2, axis=1))
     counts = np.maximum(1, np.ceil(length / step)).astype(np.int64)
     owner = np.repeat(np.arange(len(heads)), counts)
@@ -142,7 +150,7 @@ def sample_segments_midpoint(
     weights = (length / counts)[owner]
     if not weights.sum() > 0:
         weights = np.ones(len(points))
-    return points, weights
+    return points, weights, owner
 
 
 def min_dist_points_to_segments(

@@ -13,12 +13,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .bones import (
-    min_dist_points_to_segments,
-    sample_segments_midpoint,
+    UNIRIG_SAMPLES,
+    midpoint_nodes,
     sample_segments_rignet,
     sample_segments_unirig,
     segments_of_pairs,
 )
+from .nearest import SegmentSet, candidates, nearest_distances, segment_distance_matrix
 
 __all__ = ["CHAMFERS"]
 
@@ -44,18 +45,71 @@ def _unirig_samples(joints, pairs) -> np.ndarray:
     return sample_segments_unirig(heads, tails) if len(heads) else joints
 
 
+class _Side:
+    """One skeleton as query and as target: its segments (bones, then one per joint on no bone) and their ends."""
+
+    def __init__(self, joints: np.ndarray, pairs: np.ndarray):
+        self.joints, self.n_bones = joints, len(pairs)
+        has_bone = np.zeros(len(joints), dtype=bool)
+        has_bone[pairs.ravel()] = True
+        single = np.flatnonzero(~has_bone)
+        self.head_joint = np.concatenate([pairs[:, 0], single])
+        self.tail_joint = np.concatenate([pairs[:, 1], single])
+        self.segs = SegmentSet(joints[self.head_joint], joints[self.tail_joint])
+        # the segment each joint lies on (any one of them will do)
+        self.joint_owner = np.empty(len(joints), dtype=np.int64)
+        self.joint_owner[self.head_joint] = np.arange(len(self.head_joint))
+        self.joint_owner[self.tail_joint] = np.arange(len(self.tail_joint))
+
+    def bones_only(self) -> SegmentSet:
+        return SegmentSet(self.segs.heads[: self.n_bones], self.segs.tails[: self.n_bones])
+
+
+def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(d(a's joints and a's samples -> b), d(b's -> a)) under ``rule`` (``nearest``), sharing the bounds' matrices.
+
+    Rule ``segment`` targets every segment of the other side (its joints on no
+    bone as points), rule ``grid`` only its bones, sampled as UniRig does,
+    whose samples are then also the query points.
+    """
+    d_ab = segment_distance_matrix(a.joints, b.segs)  # (Ja, Sb): every a joint to every b segment
+    d_ba = segment_distance_matrix(b.joints, a.segs)
+    out = []
+    for q, t, d_qt, d_tq in ((a, b, d_ab, d_ba), (b, a, d_ba, d_ab)):
+        n_t = len(t.segs) if rule == "segment" else t.n_bones
+        target = t.segs if rule == "segment" else t.bones_only()
+        gap = np.zeros(n_t) if rule == "segment" else target.length / n
+        e_qt = (d_qt[q.head_joint, :n_t], d_qt[q.tail_joint, :n_t])
+        e_tq = (d_tq[t.head_joint[:n_t]], d_tq[t.tail_joint[:n_t]])
+        allowed = candidates(q.segs, target, e_qt, e_tq, gap)
+        if rule == "segment":
+            nodes, _, node_owner = midpoint_nodes(q.segs.heads, q.segs.tails)
+        else:
+            nodes = sample_segments_unirig(q.segs.heads[: q.n_bones], q.segs.tails[: q.n_bones], n)
+            node_owner = np.repeat(np.arange(q.n_bones), n)
+        points = np.concatenate([q.joints, nodes])
+        owner = np.concatenate([q.joint_owner, node_owner])
+        out.append(nearest_distances(points, owner, q.segs, allowed, target, gap, rule, n))
+    return out[0], out[1]
+
+
 def _chamfer_unirig(pj, pb, gj, gb) -> tuple[float, float]:
-    # 100 samples a bone make ~10k-point trees; leaves of 64 query ~25% faster than the default 16 here.
-    return _sampled(pj, _unirig_samples(pj, pb), gj, _unirig_samples(gj, gb), leafsize=64)
+    if len(pb) == 0 or len(gb) == 0:
+        # a side without bones is sampled at its joints: nearest samples by KD-tree
+        # (100 samples a bone make ~10k-point trees; leaves of 64 query ~25% faster than 16 here).
+        return _sampled(pj, _unirig_samples(pj, pb), gj, _unirig_samples(gj, gb), leafsize=64)
+    dp, dg = _closed_form(_Side(pj, pb), _Side(gj, gb), "grid", UNIRIG_SAMPLES)
+    n_p, n_g = len(pj), len(gj)
+    j2b = 0.5 * (float(np.mean(dp[:n_p])) + float(np.mean(dg[:n_g])))
+    b2b = 0.5 * (float(np.mean(dp[n_p:])) + float(np.mean(dg[n_g:])))
+    return j2b, b2b
 
 
 def _chamfer_exact(pj, pb, gj, gb) -> tuple[float, float]:
-    hp, tp = segments_of_pairs(pj, pb)
-    hg, tg = segments_of_pairs(gj, gb)
-    qp, wp = sample_segments_midpoint(hp, tp)
-    qg, wg = sample_segments_midpoint(hg, tg)
-    dp = min_dist_points_to_segments(np.concatenate([pj, qp]), hg, tg)
-    dg = min_dist_points_to_segments(np.concatenate([gj, qg]), hp, tp)
+    sp, sg = _Side(pj, pb), _Side(gj, gb)
+    dp, dg = _closed_form(sp, sg, "segment")
+    wp = midpoint_nodes(sp.segs.heads, sp.segs.tails)[1]
+    wg = midpoint_nodes(sg.segs.heads, sg.segs.tails)[1]
     n_p, n_g = len(pj), len(gj)
     j2b = 0.5 * (float(np.mean(dp[:n_p])) + float(np.mean(dg[:n_g])))
     b2b = 0.5 * (float(np.average(dp[n_p:], weights=wp)) + float(np.average(dg[n_g:], weights=wg)))
