@@ -22,6 +22,7 @@ __all__ = [
     "bone_pairs",
     "bone_segments",
     "midpoint_nodes",
+    "midpoint_params",
     "min_dist_points_to_segments",
     "sample_bones_midpoint",
     "sample_bones_rignet",
@@ -141,16 +142,23 @@ def midpoint_nodes(
     heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``sample_segments_midpoint`` plus (S,) the index of the bone each node lies on."""
+    t, weights, owner = midpoint_params(heads, tails, step)
+    return heads[owner] + (tails - heads)[owner] * t[:, None], weights, owner
+
+
+def midpoint_params(
+    heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nodes of ``sample_segments_midpoint`` as (S,) t, weights, owner: heads[owner] + (tails - heads)[owner] t."""
     length = np.sqrt(np.sum((tails - heads) ** 2, axis=1))
     counts = np.maximum(1, np.ceil(length / step)).astype(np.int64)
     owner = np.repeat(np.arange(len(heads)), counts)
     first = np.cumsum(counts) - counts
     t = (np.arange(counts.sum()) - first[owner] + 0.5) / counts[owner]
-    points = heads[owner] + (tails - heads)[owner] * t[:, None]
     weights = (length / counts)[owner]
     if not weights.sum() > 0:
-        weights = np.ones(len(points))
-    return points, weights, owner
+        weights = np.ones(len(t))
+    return t, weights, owner
 
 
 def min_dist_points_to_segments(

@@ -14,12 +14,12 @@ from scipy.spatial import cKDTree
 
 from .bones import (
     UNIRIG_SAMPLES,
-    midpoint_nodes,
+    midpoint_params,
     sample_segments_rignet,
     sample_segments_unirig,
     segments_of_pairs,
 )
-from .nearest import SegmentSet, candidates, nearest_distances, segment_distance_matrix
+from .nearest import SegmentSet, candidates, joint_distances, nearest_distances, segment_distance_matrix
 
 __all__ = ["CHAMFERS"]
 
@@ -65,16 +65,19 @@ class _Side:
         return SegmentSet(self.segs.heads[: self.n_bones], self.segs.tails[: self.n_bones])
 
 
-def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(d(a's joints and a's samples -> b), d(b's -> a)) under ``rule`` (``nearest``), sharing the bounds' matrices.
+def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray, ...]:
+    """(d(a's joints -> b), d(a's nodes -> b), the same for b -> a) under ``rule`` (``nearest``).
 
-    Rule ``segment`` targets every segment of the other side (its joints on no
-    bone as points), rule ``grid`` only its bones, sampled as UniRig does,
-    whose samples are then also the query points.
+    Rule ``segment`` (protocol ``exact``) targets every segment of the other
+    side (its joints on no bone as points) and queries the midpoint nodes,
+    whose weights follow as two more values; rule ``grid`` targets only its
+    bones, sampled as UniRig does, whose samples are then the nodes and hold
+    the joints' values too (a bone's child is its first sample). The joints'
+    distance matrices serve both the pruning bounds and the joints' values.
     """
     d_ab = segment_distance_matrix(a.joints, b.segs)  # (Ja, Sb): every a joint to every b segment
     d_ba = segment_distance_matrix(b.joints, a.segs)
-    out = []
+    out, weights = [], []
     for q, t, d_qt, d_tq in ((a, b, d_ab, d_ba), (b, a, d_ba, d_ab)):
         n_t = len(t.segs) if rule == "segment" else t.n_bones
         target = t.segs if rule == "segment" else t.bones_only()
@@ -82,15 +85,35 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
         e_qt = (d_qt[q.head_joint, :n_t], d_qt[q.tail_joint, :n_t])
         e_tq = (d_tq[t.head_joint[:n_t]], d_tq[t.tail_joint[:n_t]])
         allowed = candidates(q.segs, target, e_qt, e_tq, gap)
+        h, u = q.segs.heads, q.segs.u
         if rule == "segment":
-            nodes, _, node_owner = midpoint_nodes(q.segs.heads, q.segs.tails)
+            along, w, owner = midpoint_params(h, q.segs.tails)
+            weights.append(w)
+
+            def coords(sel, h=h, u=u, along=along, owner=owner):  # as midpoint_nodes computes them
+                return h[owner[sel]] + u[owner[sel]] * along[sel, None]
+
+            d_nodes = nearest_distances((h, u, along, owner), coords, allowed, target, gap, rule)
+            d_joints = joint_distances(q.joints, d_qt, target, rule)
         else:
-            nodes = sample_segments_unirig(q.segs.heads[: q.n_bones], q.segs.tails[: q.n_bones], n)
-            node_owner = np.repeat(np.arange(q.n_bones), n)
-        points = np.concatenate([q.joints, nodes])
-        owner = np.concatenate([q.joint_owner, node_owner])
-        out.append(nearest_distances(points, owner, q.segs, allowed, target, gap, rule, n))
-    return out[0], out[1]
+            h, tl = h[: q.n_bones], q.segs.tails[: q.n_bones]
+            along = np.tile(np.arange(n, dtype=np.float64) / n, q.n_bones)  # UniRig's l = i / n
+            owner = np.repeat(np.arange(q.n_bones), n)
+
+            def coords(sel, h=h, tl=tl, along=along, owner=owner):  # as sample_segments_unirig computes them
+                lam = along[sel, None]
+                return tl[owner[sel]] * (1.0 - lam) + h[owner[sel]] * lam
+
+            nodes = (tl, h - tl, along, owner)
+            d_nodes = nearest_distances(nodes, coords, allowed[: q.n_bones], target, gap, rule, n)
+            d_joints = np.empty(len(q.joints))
+            child = np.zeros(len(q.joints), dtype=bool)
+            child[q.tail_joint[: q.n_bones]] = True
+            d_joints[q.tail_joint[: q.n_bones]] = d_nodes[np.arange(q.n_bones) * n]
+            rest = np.flatnonzero(~child)
+            d_joints[rest] = joint_distances(q.joints[rest], d_qt[rest, :n_t], target, rule, n)
+        out += [d_joints, d_nodes]
+    return (*out, *weights)
 
 
 def _chamfer_unirig(pj, pb, gj, gb) -> tuple[float, float]:
@@ -98,21 +121,16 @@ def _chamfer_unirig(pj, pb, gj, gb) -> tuple[float, float]:
         # a side without bones is sampled at its joints: nearest samples by KD-tree
         # (100 samples a bone make ~10k-point trees; leaves of 64 query ~25% faster than 16 here).
         return _sampled(pj, _unirig_samples(pj, pb), gj, _unirig_samples(gj, gb), leafsize=64)
-    dp, dg = _closed_form(_Side(pj, pb), _Side(gj, gb), "grid", UNIRIG_SAMPLES)
-    n_p, n_g = len(pj), len(gj)
-    j2b = 0.5 * (float(np.mean(dp[:n_p])) + float(np.mean(dg[:n_g])))
-    b2b = 0.5 * (float(np.mean(dp[n_p:])) + float(np.mean(dg[n_g:])))
+    jp, np_, jg, ng = _closed_form(_Side(pj, pb), _Side(gj, gb), "grid", UNIRIG_SAMPLES)
+    j2b = 0.5 * (float(np.mean(jp)) + float(np.mean(jg)))
+    b2b = 0.5 * (float(np.mean(np_)) + float(np.mean(ng)))
     return j2b, b2b
 
 
 def _chamfer_exact(pj, pb, gj, gb) -> tuple[float, float]:
-    sp, sg = _Side(pj, pb), _Side(gj, gb)
-    dp, dg = _closed_form(sp, sg, "segment")
-    wp = midpoint_nodes(sp.segs.heads, sp.segs.tails)[1]
-    wg = midpoint_nodes(sg.segs.heads, sg.segs.tails)[1]
-    n_p, n_g = len(pj), len(gj)
-    j2b = 0.5 * (float(np.mean(dp[:n_p])) + float(np.mean(dg[:n_g])))
-    b2b = 0.5 * (float(np.average(dp[n_p:], weights=wp)) + float(np.average(dg[n_g:], weights=wg)))
+    jp, np_, jg, ng, wp, wg = _closed_form(_Side(pj, pb), _Side(gj, gb), "segment")
+    j2b = 0.5 * (float(np.mean(jp)) + float(np.mean(jg)))
+    b2b = 0.5 * (float(np.average(np_, weights=wp)) + float(np.average(ng, weights=wg)))
     return j2b, b2b
 
 

@@ -35,18 +35,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RULES", "SegmentSet", "candidates", "nearest_distances", "segment_distance_matrix"]
+__all__ = ["RULES", "SegmentSet", "candidates", "joint_distances", "nearest_distances", "segment_distance_matrix"]
 
 RULES = ("segment", "grid")
 # Query points are evaluated in chunks of this many points of one query bone:
 # large enough that numpy's per-call cost is spread, small enough to waste
 # little padding at the end of a bone.
-CHUNK = 16
+CHUNK = 20
 # The bounds come from expanded-form distances (|x - h - m u|^2 expanded,
 # ~1e-15 absolute error); widening them by this keeps the pruning safe.
 SLACK = 1e-6
-# Chunk-bone pairs evaluated at once (memory: PAIRS * CHUNK * 3 floats per array).
-PAIRS = 4096
+# Nearest distances below this are recomputed from coordinates (the expanded
+# form's ~1e-17 error in d^2 is then no longer below 1e-9 in d).
+EXACT_BELOW = 1e-4
 
 
 class SegmentSet:
@@ -93,23 +94,22 @@ def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, 
     return lower <= upper[:, None]
 
 
-def _chunks(owner: np.ndarray, along: np.ndarray, n_owners: int) -> tuple[np.ndarray, np.ndarray]:
-    """Point indices in (C, CHUNK) chunks, each of consecutive points (by ``along``) of one owner, and their owners.
+def _chunks(owner: np.ndarray, n_owners: int) -> tuple[np.ndarray, np.ndarray]:
+    """Point indices in (C, CHUNK) chunks of consecutive points of one owner, and the chunks' owners.
 
-    Padding repeats the chunk's first point.
+    ``owner`` is sorted (points come bone by bone); padding repeats the
+    chunk's first point, so a chunk's largest index is its last point.
     """
-    order = np.argsort(owner + 0.5 * along)  # along in [0, 1]: by owner, then along it
     counts = np.bincount(owner, minlength=n_owners)
     n_chunks = -(-counts // CHUNK)
     first_chunk = np.cumsum(n_chunks) - n_chunks
     first_point = np.cumsum(counts) - counts
-    sorted_owner = owner[order]
-    rank = np.arange(len(owner)) - first_point[sorted_owner]
-    chunk = first_chunk[sorted_owner] + rank // CHUNK
+    rank = np.arange(len(owner)) - first_point[owner]
     idx = np.full((int(n_chunks.sum()), CHUNK), -1, dtype=np.int64)
-    idx[chunk, rank % CHUNK] = order
+    idx[first_chunk[owner] + rank // CHUNK, rank % CHUNK] = np.arange(len(owner))
     pad = idx < 0
-    idx[pad] = np.broadcast_to(idx[:, :1], idx.shape)[pad]
+    if pad.any():
+        idx[pad] = np.broadcast_to(idx[:, :1], idx.shape)[pad]
     return idx, np.repeat(np.arange(n_owners), n_chunks)
 
 
@@ -144,25 +144,33 @@ def _squared_distances(xs: list, segs: SegmentSet, bones: np.ndarray, rule: str,
 
 
 def nearest_distances(
-    points: np.ndarray,
-    owner: np.ndarray,
-    query: SegmentSet,
+    nodes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    coords,
     allowed: np.ndarray,
     target: SegmentSet,
     gap: np.ndarray,
     rule: str,
     n: int = 0,
 ) -> np.ndarray:
-    """(N,) distance from each point to the nearest target bone under ``rule``.
+    """(N,) distance from each of N nodes on the query bones to the nearest target bone under ``rule``.
 
-    points (N, 3); owner (N,) the query segment each point lies on; ``allowed``
+    ``nodes = (origin (Bq, 3), direction (Bq, 3), along (N,), owner (N,))``:
+    node i is ``origin[o] + along[i] direction[o]`` for o = owner[i], nodes
+    bone by bone (owner sorted) and in order along each bone, so a run of
+    them spans the stretch between its first and last. ``coords(sel)`` gives
+    the exact (len(sel), 3) coordinates of the nodes ``sel``. ``allowed``
     (Bq, Bt) from ``candidates``; ``gap`` (Bt,) as there; ``n`` the samples
     per bone of rule ``grid``. The bone-level candidates are narrowed again
-    for each chunk of points by the same bounds taken on the chunk's stretch
-    of its bone.
+    for each chunk of nodes by the same bounds taken on the chunk's stretch.
+
+    For node x = o + s v and bone b: w = x - h_b, m = w.u_b / |u_b|^2 = alpha +
+    beta s, and |w - mu u_b|^2 = |o - h_b|^2 + s (2 (o - h_b).v + s |v|^2) +
+    mu |u_b|^2 (mu - 2 m) for the rule's mu: a few products of per-pair
+    scalars, no coordinates. That expanded form errs by ~1e-17 absolute, so a
+    nearest distance below ``EXACT_BELOW`` is recomputed from ``coords``.
     """
-    along = np.clip(np.einsum("nk,nk->n", points - query.heads[owner], query.u[owner]) * query.inv_uu[owner], 0.0, 1.0)
-    idx, chunk_owner = _chunks(owner, along, len(allowed))
+    origin, direction, along, owner = nodes
+    idx, chunk_owner = _chunks(owner, len(allowed))
     rows, cols = np.nonzero(allowed)
     per_owner = np.bincount(rows, minlength=len(allowed))
     owner_first = np.cumsum(per_owner) - per_owner
@@ -171,29 +179,53 @@ def nearest_distances(
     pair_chunk = np.repeat(np.arange(len(idx)), counts)
     first = np.cumsum(counts) - counts
     bones = cols[owner_first[chunk_owner][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]]
-    # the chunk's stretch [lo, hi] of its bone, its ends' distances to each candidate
-    l_chunk = along[idx]
-    lo, hi = l_chunk.min(axis=1), l_chunk.max(axis=1)
-    h, u = query.heads[chunk_owner].T, query.u[chunk_owner].T
-    e0 = _point_segment([(hk + lo * uk)[pair_chunk] for hk, uk in zip(h, u)], target, bones)
-    e1 = _point_segment([(hk + hi * uk)[pair_chunk] for hk, uk in zip(h, u)], target, bones)
+    # the chunk's stretch of its bone (first to last node), its ends' distances to each candidate
+    o, v = origin[chunk_owner].T, direction[chunk_owner].T
+    s_lo, s_hi = along[idx[:, 0]], along[idx.max(axis=1)]
+    e0 = _point_segment([(ok + s_lo * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
+    e1 = _point_segment([(ok + s_hi * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
     upper = np.minimum.reduceat(np.maximum(e0, e1) + gap[bones], first) + SLACK
-    stretch = (hi - lo) * query.length[chunk_owner]
+    stretch = np.abs(s_hi - s_lo) * np.sqrt(np.einsum("kc,kc->c", v, v))
     keep = (e0 + e1 - stretch[pair_chunk]) * 0.5 <= upper[pair_chunk]
     pair_chunk, bones = pair_chunk[keep], bones[keep]
     counts = np.bincount(pair_chunk, minlength=len(idx))
-    ends = np.cumsum(counts)
-    by_axis = points.T.copy()
-    out = np.empty(len(points))
-    start = 0
-    while start < len(idx):
-        # a block of whole chunks with at most PAIRS pairs (at least one chunk)
-        stop = max(start + 1, int(np.searchsorted(ends, ends[start] - counts[start] + PAIRS, side="right")))
-        p0, p1 = ends[start] - counts[start], ends[stop - 1]
-        block = idx[start:stop]
-        at = idx[pair_chunk[p0:p1]]
-        d2 = _squared_distances([c[at] for c in by_axis], target, bones[p0:p1], rule, n)
-        starts = (np.cumsum(counts[start:stop]) - counts[start:stop])
-        out[block] = np.sqrt(np.minimum.reduceat(d2, starts, axis=0))
-        start = stop
+    first = np.cumsum(counts) - counts
+    # per-pair scalars of the expanded form
+    a = chunk_owner[pair_chunk]
+    w0 = origin[a] - target.heads[bones]
+    va, ub = direction[a], target.u[bones]
+    inv = target.inv_uu[bones]
+    alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", va, ub) * inv
+    c0, c1, c2 = np.einsum("pk,pk->p", w0, w0), 2.0 * np.einsum("pk,pk->p", w0, va), np.einsum("pk,pk->p", va, va)
+    uu = target.uu[bones]
+    s = along[idx[pair_chunk]]  # (P, K)
+    m = alpha[:, None] + beta[:, None] * s
+    if rule == "segment":
+        mu = np.clip(m, 0.0, 1.0)
+    else:
+        mu = np.clip(np.rint(m * n), 1.0, float(n)) / n
+    d2 = c0[:, None] + s * (c1[:, None] + c2[:, None] * s) + mu * uu[:, None] * (mu - 2.0 * m)
+    best = np.minimum.reduceat(d2, first, axis=0)  # (C, K)
+    out = np.empty(len(along))
+    out[idx] = np.sqrt(np.maximum(best, 0.0))
+    near = best < EXACT_BELOW**2
+    if near.any():
+        # the winning pair of each near node, its distance from the exact coordinates
+        winner = np.where(d2 <= best[pair_chunk], np.arange(len(d2))[:, None], -1)
+        winner = np.maximum.reduceat(winner, first, axis=0)[near]
+        sel = idx[near]
+        xs = list(coords(sel).T)
+        out[sel] = np.sqrt(_squared_distances([x[:, None] for x in xs], target, bones[winner], rule, n)[:, 0])
     return out
+
+
+def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet, rule: str, n: int = 0) -> np.ndarray:
+    """(N,) exact distance of points (N, 3) to the nearest target bone, given ``d`` (N, Bt) their expanded-form
+    distances (``segment_distance_matrix``): the nearest by ``d`` (rule ``segment``) or every bone (``grid``)
+    is measured directly.
+    """
+    if rule == "segment":
+        return _point_segment(list(points.T), target, np.argmin(d, axis=1))
+    bones = np.tile(np.arange(len(target)), len(points))
+    xs = [np.repeat(c, len(target))[:, None] for c in points.T]
+    return np.sqrt(_squared_distances(xs, target, bones, rule, n).reshape(len(points), -1).min(axis=1))
