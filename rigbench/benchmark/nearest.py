@@ -45,6 +45,9 @@ CHUNK = 20
 # The bounds come from expanded-form distances (|x - h - m u|^2 expanded,
 # ~1e-15 absolute error); widening them by this keeps the pruning safe.
 SLACK = 1e-6
+# (chunk, bone) pairs handled at once: bounds the memory of a pathological
+# skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
+PAIRS = 16384
 # Nearest distances below this are recomputed from coordinates (the expanded
 # form's ~1e-17 error in d^2 is then no longer below 1e-9 in d).
 EXACT_BELOW = 1e-4
@@ -74,7 +77,7 @@ def segment_distance_matrix(points: np.ndarray, segs: SegmentSet) -> np.ndarray:
     """
     h, u = segs.heads, segs.u
     xu = points @ u.T - np.einsum("bk,bk->b", h, u)  # (x - a).u
-    t = np.clip(xu * segs.inv_uu, 0.0, 1.0)
+    t = np.minimum(np.maximum(xu * segs.inv_uu, 0.0), 1.0)
     d2 = np.einsum("nk,nk->n", points, points)[:, None] - 2.0 * (points @ h.T) + np.einsum("bk,bk->b", h, h)
     d2 -= t * (2.0 * xu - t * segs.uu)
     return np.sqrt(np.maximum(d2, 0.0))
@@ -101,6 +104,8 @@ def _chunks(owner: np.ndarray, n_owners: int) -> tuple[np.ndarray, np.ndarray]:
     chunk's first point, so a chunk's largest index is its last point.
     """
     counts = np.bincount(owner, minlength=n_owners)
+    if not (counts % CHUNK).any():  # whole chunks (UniRig's 100 samples a bone): no padding
+        return np.arange(len(owner)).reshape(-1, CHUNK), np.repeat(np.arange(n_owners), counts // CHUNK)
     n_chunks = -(-counts // CHUNK)
     first_chunk = np.cumsum(n_chunks) - n_chunks
     first_point = np.cumsum(counts) - counts
@@ -117,7 +122,7 @@ def _point_segment(xs: tuple, segs: SegmentSet, b: np.ndarray) -> np.ndarray:
     """(P,) distances from points (3 arrays (P,), by axis) to segments b (P,), directly."""
     w = [x - c[b] for x, c in zip(xs, segs.heads_by_axis)]
     u = [c[b] for c in segs.u_by_axis]
-    t = np.clip((w[0] * u[0] + w[1] * u[1] + w[2] * u[2]) * segs.inv_uu[b], 0.0, 1.0)
+    t = np.minimum(np.maximum((w[0] * u[0] + w[1] * u[1] + w[2] * u[2]) * segs.inv_uu[b], 0.0), 1.0)
     r = [wk - t * uk for wk, uk in zip(w, u)]
     return np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
 
@@ -174,13 +179,33 @@ def nearest_distances(
     rows, cols = np.nonzero(allowed)
     per_owner = np.bincount(rows, minlength=len(allowed))
     owner_first = np.cumsum(per_owner) - per_owner
-    # (chunk, bone) pairs, chunk by chunk
-    counts = per_owner[chunk_owner]
-    pair_chunk = np.repeat(np.arange(len(idx)), counts)
+    ends = np.cumsum(per_owner[chunk_owner])
+    out = np.empty(len(along))
+    start = 0
+    while start < len(idx):  # blocks of whole chunks with at most PAIRS candidate pairs (memory)
+        limit = ends[start] - per_owner[chunk_owner[start]] + PAIRS
+        stop = max(start + 1, int(np.searchsorted(ends, limit, side="right")))
+        c_own = chunk_owner[start:stop]
+        counts = per_owner[c_own]
+        pair_chunk = np.repeat(np.arange(stop - start), counts)
+        first = np.cumsum(counts) - counts
+        bones = cols[owner_first[c_own][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]]
+        chunks = (origin[c_own], direction[c_own], along, idx[start:stop])
+        _block(out, chunks, coords, pair_chunk, bones, target, gap, rule, n)
+        start = stop
+    return out
+
+
+def _block(out, chunks, coords, pair_chunk, bones, target: SegmentSet, gap, rule: str, n: int) -> None:
+    """``nearest_distances`` for a block of chunks and their bone-level (chunk, bone) pairs, written into ``out``.
+
+    ``chunks = (origin (C, 3), direction (C, 3), along, idx (C, K))``: each chunk's bone and its nodes.
+    """
+    origin, direction, along, idx = chunks
+    counts = np.bincount(pair_chunk, minlength=len(idx))
     first = np.cumsum(counts) - counts
-    bones = cols[owner_first[chunk_owner][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]]
     # the chunk's stretch of its bone (first to last node), its ends' distances to each candidate
-    o, v = origin[chunk_owner].T, direction[chunk_owner].T
+    o, v = origin.T, direction.T
     s_lo, s_hi = along[idx[:, 0]], along[idx.max(axis=1)]
     e0 = _point_segment([(ok + s_lo * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
     e1 = _point_segment([(ok + s_hi * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
@@ -191,32 +216,43 @@ def nearest_distances(
     counts = np.bincount(pair_chunk, minlength=len(idx))
     first = np.cumsum(counts) - counts
     # per-pair scalars of the expanded form
-    a = chunk_owner[pair_chunk]
-    w0 = origin[a] - target.heads[bones]
-    va, ub = direction[a], target.u[bones]
+    w0 = origin[pair_chunk] - target.heads[bones]
+    va, ub = direction[pair_chunk], target.u[bones]
     inv = target.inv_uu[bones]
     alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", va, ub) * inv
     c0, c1, c2 = np.einsum("pk,pk->p", w0, w0), 2.0 * np.einsum("pk,pk->p", w0, va), np.einsum("pk,pk->p", va, va)
     uu = target.uu[bones]
     s = along[idx[pair_chunk]]  # (P, K)
-    m = alpha[:, None] + beta[:, None] * s
+    m = beta[:, None] * s
+    m += alpha[:, None]
     if rule == "segment":
-        mu = np.clip(m, 0.0, 1.0)
+        mu = np.minimum(np.maximum(m, 0.0), 1.0)
     else:
-        mu = np.clip(np.rint(m * n), 1.0, float(n)) / n
-    d2 = c0[:, None] + s * (c1[:, None] + c2[:, None] * s) + mu * uu[:, None] * (mu - 2.0 * m)
+        mu = np.rint(m * n)
+        np.minimum(np.maximum(mu, 1.0, out=mu), float(n), out=mu)
+        mu /= n
+    d2 = c2[:, None] * s
+    d2 += c1[:, None]
+    d2 *= s
+    d2 += c0[:, None]
+    m *= -2.0
+    m += mu
+    m *= mu
+    m *= uu[:, None]
+    d2 += m
     best = np.minimum.reduceat(d2, first, axis=0)  # (C, K)
-    out = np.empty(len(along))
     out[idx] = np.sqrt(np.maximum(best, 0.0))
     near = best < EXACT_BELOW**2
     if near.any():
         # the winning pair of each near node, its distance from the exact coordinates
-        winner = np.where(d2 <= best[pair_chunk], np.arange(len(d2))[:, None], -1)
-        winner = np.maximum.reduceat(winner, first, axis=0)[near]
-        sel = idx[near]
+        hit = np.flatnonzero(near.any(axis=1))
+        sub_first = np.cumsum(counts[hit]) - counts[hit]
+        pairs = np.arange(int(counts[hit].sum())) + np.repeat(first[hit] - sub_first, counts[hit])
+        winner = np.where(d2[pairs] <= best[pair_chunk[pairs]], pairs[:, None], -1)
+        winner = np.maximum.reduceat(winner, sub_first, axis=0)[near[hit]]
+        sel = idx[hit][near[hit]]
         xs = list(coords(sel).T)
         out[sel] = np.sqrt(_squared_distances([x[:, None] for x in xs], target, bones[winner], rule, n)[:, 0])
-    return out
 
 
 def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet, rule: str, n: int = 0) -> np.ndarray:
