@@ -222,15 +222,13 @@ def _block(out, chunks, coords, pair_chunk, bones, target: SegmentSet, gap, rule
     alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", va, ub) * inv
     c0, c1, c2 = np.einsum("pk,pk->p", w0, w0), 2.0 * np.einsum("pk,pk->p", w0, va), np.einsum("pk,pk->p", va, va)
     uu = target.uu[bones]
-    s = along[idx[pair_chunk]]  # (P, K)
+    s = along[idx][pair_chunk]  # (P, K)
+    if rule == "grid":  # in units of 1 / n: k = clip(rint(n m), 1, n), mu = k / n
+        alpha, beta, uu = alpha * n, beta * n, uu / (n * n)
     m = beta[:, None] * s
     m += alpha[:, None]
-    if rule == "segment":
-        mu = np.minimum(np.maximum(m, 0.0), 1.0)
-    else:
-        mu = np.rint(m * n)
-        np.minimum(np.maximum(mu, 1.0, out=mu), float(n), out=mu)
-        mu /= n
+    mu = np.maximum(m, 0.0) if rule == "segment" else np.maximum(np.rint(m), 1.0)
+    np.minimum(mu, 1.0 if rule == "segment" else float(n), out=mu)
     d2 = c2[:, None] * s
     d2 += c1[:, None]
     d2 *= s
