@@ -39,7 +39,7 @@ RIGNET_STEP = 0.005
 # RigNet's: the midpoint rule on a 1-Lipschitz integrand is exact on straight
 # stretches and errs only near kinks (where the nearest segment changes), by
 # O(step^2) each; measured against step 1e-5 it stays below 1e-6 on random
-# skeletons (tests/benchmark/test_metrics.py) at ~4 ms an asset.
+# skeletons (tests/benchmark/test_metrics.py).
 EXACT_STEP = 0.001
 # UniRig's `sample_bones`: a fixed number of samples per bone, whatever its length.
 UNIRIG_SAMPLES = 100

@@ -27,7 +27,8 @@ Conventions every function here shares:
   (one joint) is sampled at its joints, where UniRig's code has no value.
 
 ``METRICS`` lists every metric with its direction; ``score_pair`` computes
-them all for one asset, sharing the distance matrix, samples and KD-trees.
+them all for one asset, sharing the distance matrix and the bones' samples;
+``chamfers`` holds each protocol's bone chamfers.
 """
 
 from __future__ import annotations
@@ -314,7 +315,7 @@ def score_pair(
     ``METRICS`` order: the per-tau metrics as (T,) arrays (floats when ``taus``
     is a single number), the chamfers as floats. Equal to calling each
     function on its own; faster, since the (P, G) distance matrix, the bone
-    samples and their KD-trees are built once.
+    samples and the nearest-bone bounds are built once.
     """
     pj, pp, gj, gp = _inputs(pred_joints, pred_parents, gt_joints, gt_parents)
     return score_bones(pj, bone_pairs(pp), gj, bone_pairs(gp), taus=taus, protocol=protocol)

@@ -28,7 +28,12 @@ when its lower bound ``LB(a, b)`` is at most a's upper bound ``U(a)``:
   the two (and 0).
 
 The nearest bone of every point of a is among the bones tried, so ``d`` is
-exact: the winning distance is computed directly from the coordinates.
+the same minimum as over every bone. The same bounds are then taken again
+for each run of ``CHUNK`` consecutive nodes of a bone (its stretch of the
+bone in place of a), which leaves ~2.5 bones to try per node on noisy
+predictions. A node's squared distance to a bone comes from a few per-pair
+scalars (``nearest_distances``); below ``EXACT_BELOW`` it is recomputed from
+the coordinates, so the values equal a direct computation to ~1e-16.
 """
 
 from __future__ import annotations
