@@ -1,9 +1,11 @@
 """glTF 2.0 containers and accessors: GLB chunks, JSON, buffers, typed arrays.
 
-Parses the bytes with the standard ``json`` module and numpy rather than
-pygltflib: pygltflib builds a dataclass per JSON object and copies buffers
-(about 1.6 s for a 2.4 MB character), while this reads the same file in a
-few milliseconds and lets every bounds check name the offending value.
+Parses the bytes with orjson (the standard ``json`` module when orjson
+refuses them, so that errors and the odd non-standard file read as before)
+and numpy rather than pygltflib: pygltflib builds a dataclass per JSON object
+and copies buffers (about 1.6 s for a 2.4 MB character), while this reads the
+same file in a few milliseconds and lets every bounds check name the
+offending value.
 
 Errors carry no path (``CorruptFileError(None, ...)``); the loader adds it.
 """
@@ -19,6 +21,7 @@ from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
+import orjson
 
 from ...errors import CorruptFileError, UnsupportedFeatureError, UnsupportedFormatError
 from ..archive import sibling_bytes
@@ -125,6 +128,15 @@ def parse(path: Path, data: bytes) -> Document:
 
 
 def _decode_json(raw: bytes) -> object:
+    # orjson is 2-3x faster than json on the large JSON chunks of animated
+    # characters (a 280 KB chunk: 1.0 ms against 2.8 ms). It refuses what
+    # json accepts (NaN, a BOM, lone surrogates, integers over 64 bits,
+    # nesting over 1024) and gives other messages: any refusal is parsed
+    # again by json, so results and errors are json's.
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError:
+        pass
     try:
         return json.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError as err:
