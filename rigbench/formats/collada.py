@@ -35,7 +35,11 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
     instanced skin), naming ``path``.
     """
     try:
-        return [_Dae(data).asset(path, asset_id)]
+        # One warnings scope per file, not per number array (``_numbers``):
+        # numpy's text parser only warns when it stops at a non-number.
+        with _warnings.catch_warnings():
+            _warnings.filterwarnings("error", message=_STOPPED, category=DeprecationWarning)
+            return [_Dae(data).asset(path, asset_id)]
     except LoadError as err:
         if err.path is None:
             raise type(err)(path, err.reason) from err
@@ -49,14 +53,12 @@ def _numbers(el: ET.Element | None, what: str, dtype) -> np.ndarray:
     if not text:
         return np.zeros(0, dtype)
     # numpy's text parser is the fast one; it only warns when it stops at
-    # something that is not a number, so that warning is made an error.
-    with _warnings.catch_warnings():
-        _warnings.simplefilter("error", DeprecationWarning)
-        try:
-            return np.fromstring(text, dtype=dtype, sep=" ")
-        except (ValueError, DeprecationWarning) as err:
-            kind = "integers" if dtype is np.int64 else "numbers"
-            raise CorruptFileError(None, f"{what} holds text that is not {kind}") from err
+    # something that is not a number, and ``load`` makes that warning an error.
+    try:
+        return np.fromstring(text, dtype=dtype, sep=" ")
+    except (ValueError, DeprecationWarning) as err:
+        kind = "integers" if dtype is np.int64 else "numbers"
+        raise CorruptFileError(None, f"{what} holds text that is not {kind}") from err
 
 
 def _floats(el: ET.Element | None, what: str) -> np.ndarray:
@@ -67,22 +69,59 @@ def _ints(el: ET.Element | None, what: str) -> np.ndarray:
     return _numbers(el, what, np.int64)
 
 
+_STOPPED = "string or file could not be read to its end"
+# Libraries the reader never looks into. Animations are most of a typical
+# file's bytes (50-75% of the corpus samples), so they are cut out of the
+# text before it is parsed rather than parsed and dropped.
+_UNREAD = (b"library_animations", b"library_animation_clips", b"library_effects", b"library_images",
+           b"library_materials", b"library_lights", b"library_cameras")
+
+
+def _without_unread_libraries(data: bytes) -> bytes:
+    """``data`` without the unprefixed ``_UNREAD`` library elements.
+
+    A library is cut only when its span is plain: its start tag is not
+    self-closing and no comment, CDATA section or other library starts
+    before its end tag (so a commented-out tag never cuts real content).
+    Anything else is left for the XML parser as it is.
+    """
+    for tag in _UNREAD:
+        start = data.find(b"<" + tag)
+        if start < 0 or data[start + 1 + len(tag):start + 2 + len(tag)] not in (b">", b" ", b"\t", b"\r", b"\n"):
+            continue
+        close = b"</" + tag + b">"
+        end = data.find(close, start)
+        head_end = data.find(b">", start)
+        if end < 0 or data[head_end - 1:head_end] == b"/":
+            continue
+        span = data[start + 1:end]
+        if b"<library_" in span or b"<!--" in span or b"<![CDATA[" in span:
+            continue
+        data = data[:start] + data[end + len(close):]
+    return data
+
+
 class _Dae:
     def __init__(self, data: bytes) -> None:
         head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
         if not head.startswith(b"<") or b"COLLADA" not in data[:4096]:
             raise UnsupportedFormatError(None, "not a COLLADA file (no <COLLADA> element)")
         try:
-            root = ET.fromstring(data)
+            root = ET.fromstring(_without_unread_libraries(data))
         except ET.ParseError as err:
             raise CorruptFileError(None, f"bad XML: {err}") from err
-        for el in root.iter():
-            if isinstance(el.tag, str) and "}" in el.tag:
-                el.tag = el.tag.rsplit("}", 1)[1]
+        ids = {}
+        for el in root.iter():  # one pass: namespaces off the tags, and the id table
+            tag = el.tag
+            if isinstance(tag, str) and "}" in tag:
+                el.tag = tag.rsplit("}", 1)[1]
+            key = el.get("id")
+            if key:
+                ids[key] = el
         if root.tag != "COLLADA":
             raise UnsupportedFormatError(None, f"root element is <{root.tag}>, not <COLLADA>")
         self.root = root
-        self.ids = {el.get("id"): el for el in root.iter() if el.get("id")}
+        self.ids = ids
         unit = root.find("asset/unit")
         self.meter = float(unit.get("meter", "1")) if unit is not None else 1.0
         up = (root.findtext("asset/up_axis") or "Y_UP").strip().upper()

@@ -125,3 +125,34 @@ def test_bad_documents(tmp_path, text, error, match):
     p.write_text(text)
     with pytest.raises(error, match=match):
         rigbench.load(p)
+
+
+def test_unread_libraries_cut_only_when_plain():
+    from rigbench.formats.collada import _without_unread_libraries as cut
+
+    doc = b'<COLLADA><library_animations id="a"><animation/></library_animations><library_geometries/></COLLADA>'
+    assert cut(doc) == b"<COLLADA><library_geometries/></COLLADA>"
+    assert cut(b"<COLLADA><library_images/><library_geometries/></COLLADA>").count(b"library_images") == 1
+    # A commented-out start tag must not cut the real geometry that follows it.
+    tricky = (b"<COLLADA><!-- <library_animations> --><library_geometries><g/></library_geometries>"
+              b"<library_animations><a/></library_animations></COLLADA>")
+    assert b"<g/>" in cut(tricky)
+    # A prefix-named element is not the library.
+    assert cut(b"<COLLADA><library_animations_x>1</library_animations_x></COLLADA>").count(b"_x") == 2
+
+
+def test_animations_do_not_change_the_asset(tmp_path):
+    geoms = geometry("g0", 0)
+    ctrls = controller("c0", "g0", ["j0", "j1"], [ibm(0, 0, 0), ibm(0, 1, 0)])
+    nodes = ('<node id="j0" sid="j0" name="j0" type="JOINT"><node id="j1" sid="j1" name="j1" type="JOINT"/></node>'
+             '<node id="m"><instance_controller url="#c0"><skeleton>#j0</skeleton></instance_controller></node>')
+    plain = document("Y_UP", 1.0, geoms, ctrls, nodes)
+    anim = ('<library_animations><animation id="x"><source id="xs"><float_array id="xa" count="2">0 1'
+            '</float_array></source></animation></library_animations>')
+    (tmp_path / "a.dae").write_text(plain)
+    (tmp_path / "b.dae").write_text(plain.replace("<library_visual_scenes>", anim + "<library_visual_scenes>"))
+    a, b = rigbench.load(tmp_path / "a.dae")[0], rigbench.load(tmp_path / "b.dae")[0]
+    assert b"library_animations" in (tmp_path / "b.dae").read_bytes()
+    np.testing.assert_array_equal(a.skeleton.joints, b.skeleton.joints)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert a.skeleton.names == b.skeleton.names == ("j0", "j1")
