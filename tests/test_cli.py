@@ -117,3 +117,35 @@ def test_score_ignores_its_own_and_predicts_bookkeeping_files(split_ds, tmp_path
     again = json.loads((preds / "results.summary.json").read_text())
     assert again["unknown_ids"] == first["unknown_ids"] == []
     assert again["counts"]["assets"] == first["counts"]["assets"] > 0
+
+
+def test_inspect_archive_lists_members(tmp_path, capsys):
+    import zipfile
+
+    from rigbench.formats.writing import save
+
+    save(sample_asset(), tmp_path / "hero.glb")
+    pack = tmp_path / "pack.zip"
+    with zipfile.ZipFile(pack, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.write(tmp_path / "hero.glb", "chars/hero.glb")
+        zf.writestr("chars/skin.png", b"\x89PNG\r\n\x1a\n")
+        zf.writestr("old/ship.3ds", b"MM\x00\x00")
+        zf.writestr("../evil.fbx", b"x")
+    assert main(["inspect", str(pack)]) == 0
+    out = capsys.readouterr().out
+    assert "4 member(s), 1 loadable" in out
+    lines = {line.split()[0]: line.split()[1:3] for line in out.splitlines()[1:] if line.startswith("  ")}
+    assert lines["chars/hero.glb"] == ["gltf", "load"]
+    assert lines["chars/skin.png"] == ["texture", "not_an_asset"]
+    assert lines["old/ship.3ds"] == ["3ds", "rejected"]
+    assert lines["../evil.fbx"] == ["unsafe_member_path", "rejected"]
+    assert f"rigbench inspect '{pack}!/chars/hero.glb'" in out
+    assert main(["inspect", str(pack), "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    assert listing["loadable"] == 1 and [r["member"] for r in listing["members"]] == sorted(lines)
+    # The member itself still loads; a broken archive is one line and exit 1.
+    assert main(["inspect", f"{pack}!/chars/hero.glb", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["format"] == "gltf"
+    (tmp_path / "bad.zip").write_bytes(b"PK\x03\x04garbage")
+    assert main(["inspect", str(tmp_path / "bad.zip")]) == 1
+    assert "bad.zip: cannot open archive" in capsys.readouterr().err

@@ -30,7 +30,7 @@ from ..errors import LoadError
 from ..formats.archive import SEP, is_archive, list_members, member_heads
 from ..formats.reading import loaders, unreadable_kind
 
-__all__ = ["Discovery", "Input", "Skipped", "discover", "sniff"]
+__all__ = ["Discovery", "Input", "Skipped", "discover", "discover_archive", "sniff"]
 
 _HEAD_BYTES = 4096
 RIG_SUFFIX = "_rig.txt"
@@ -290,6 +290,24 @@ def discover(raw: str | Path, *, exclude: list[Path] | tuple[Path, ...] = ()) ->
             continue
         entries.append((rel, str(path), head))
     by_rel = {rel for rel, _, _ in entries}
+    for rel, abspath, head in entries:
+        _classify(rel, abspath, head, by_rel, table, out)
+    out.inputs.sort(key=lambda i: i.path)
+    out.skipped.sort(key=lambda s: s.path)
+    return out
+
+
+def discover_archive(path: str | Path) -> Discovery:
+    """What ``discover`` would make of each member of the one archive ``path``.
+
+    Entries are named ``<archive file name>!/<member>``; an archive that
+    cannot be opened is one ``corrupt_archive`` entry named by the file.
+    """
+    path = Path(path)
+    out = Discovery()
+    entries = _archive_entries(path.name, path, out)
+    by_rel = {rel for rel, _, _ in entries}
+    table = loaders()
     for rel, abspath, head in entries:
         _classify(rel, abspath, head, by_rel, table, out)
     out.inputs.sort(key=lambda i: i.path)
