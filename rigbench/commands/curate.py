@@ -84,7 +84,14 @@ def curate(
             rate = (done - state["base"]) / elapsed if elapsed > 0 else 0.0
             bar.update(task, completed=done, total=total, rate=f"{rate:.1f}")
 
-        summary = run(raw, out, config, progress=progress)
+        try:
+            summary = run(raw, out, config, progress=progress)
+        finally:
+            # Temporary copies of USD archive members left by a worker that was
+            # killed mid-read (each read removes its own otherwise).
+            from ..formats.usd.source import sweep_stale
+
+            sweep_stale()
     typer.echo(summary.line())
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 import zipfile
 from collections import Counter
 from collections.abc import Iterator
@@ -30,7 +29,6 @@ import numpy as np
 
 from ...errors import CorruptFileError, EmptyAssetError, NonFiniteError, UnsupportedFormatError
 from ...skeleton import RiggedAsset
-from ..archive import split_member
 from .rig import (
     MeshArrays,
     SceneArrays,
@@ -42,6 +40,7 @@ from .rig import (
     joint_parents,
     sparse_influences,
 )
+from .source import open_stage
 
 __all__ = ["load"]
 
@@ -56,8 +55,8 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
 
     diagnostics: list[str] = []
     try:
-        with _quiet_pxr(diagnostics), _on_disk(path, data) as readable:
-            scene = _read(readable)
+        with _quiet_pxr(diagnostics), open_stage(path, data) as stage:
+            scene = _read(stage)
     except Tf.ErrorException as err:
         raise CorruptFileError(path, _tf_reason(err, path)) from err
     except RuntimeError as err:  # a pxr binding refusing a malformed value
@@ -66,22 +65,6 @@ def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
         first = " ".join(diagnostics[0].split())[:200]
         scene.warnings.append(f"pxr reported {len(diagnostics)} diagnostic(s), first: {first}")
     return [assemble(path, asset_id, scene)]
-
-
-@contextmanager
-def _on_disk(path: Path, data: bytes) -> Iterator[Path]:
-    """``path`` itself, or for an archive member a private temporary copy of ``data``.
-
-    pxr opens layers by file name only; the copy lives in a fresh temporary
-    folder under the member's own base name for the duration of the read.
-    """
-    if split_member(path) is None:
-        yield path
-        return
-    with tempfile.TemporaryDirectory(prefix="rigbench-usd-") as folder:
-        copy = Path(folder) / path.name
-        copy.write_bytes(data)
-        yield copy
 
 
 def _check_container(path: Path, data: bytes) -> None:
@@ -205,15 +188,10 @@ def _meters_per_unit(stage, warnings: list[str]) -> float:
         return mpu
 
 
-def _read(path: Path) -> SceneArrays:
-    """Open the stage and pull out skeletons and skinned meshes as arrays."""
-    from pxr import Sdf, Usd, UsdGeom, UsdSkel
+def _read(stage) -> SceneArrays:
+    """Pull the skeletons and skinned meshes of an open ``Usd.Stage`` out as arrays."""
+    from pxr import Usd, UsdGeom, UsdSkel
 
-    identifier = os.path.abspath(path)
-    stale = Sdf.Layer.Find(identifier)
-    if stale:  # still held from an earlier load: re-read, the file may have changed
-        stale.Reload(True)
-    stage = Usd.Stage.Open(identifier, Usd.Stage.LoadAll)
     warnings: list[str] = []
     up = str(UsdGeom.GetStageUpAxis(stage))
     if not stage.HasAuthoredMetadata(UsdGeom.Tokens.upAxis):
