@@ -85,20 +85,28 @@ def _without_unread_libraries(data: bytes) -> bytes:
     before its end tag (so a commented-out tag never cuts real content).
     Anything else is left for the XML parser as it is.
     """
+    cuts = []
     for tag in _UNREAD:
         start = data.find(b"<" + tag)
-        if start < 0 or data[start + 1 + len(tag):start + 2 + len(tag)] not in (b">", b" ", b"\t", b"\r", b"\n"):
+        after = start + 1 + len(tag)
+        if start < 0 or data[after:after + 1] not in (b">", b" ", b"\t", b"\r", b"\n"):
             continue
         close = b"</" + tag + b">"
-        end = data.find(close, start)
-        head_end = data.find(b">", start)
-        if end < 0 or data[head_end - 1:head_end] == b"/":
+        end = data.find(close, after)
+        if end < 0 or data[data.find(b">", after) - 1] == 0x2F:  # no end tag, or <library_x/>
             continue
-        span = data[start + 1:end]
-        if b"<library_" in span or b"<!--" in span or b"<![CDATA[" in span:
+        if any(data.find(mark, after, end) >= 0 for mark in (b"<library_", b"<!--", b"<![CDATA[")):
             continue
-        data = data[:start] + data[end + len(close):]
-    return data
+        cuts.append((start, end + len(close)))
+    if not cuts:
+        return data
+    cuts.sort()
+    parts, pos = [], 0
+    for start, end in cuts:  # the spans never overlap: each holds no other library
+        parts.append(data[pos:start])
+        pos = end
+    parts.append(data[pos:])
+    return b"".join(parts)
 
 
 class _Dae:
