@@ -5,17 +5,22 @@ is drawn (mesh, skeleton) with the joints its verdict blames in magenta:
 the leaves outside the mesh for ``terminal_outside_mesh``, every root (or
 the top of every joined bone tree) for ``multiple_roots``. Accepted assets
 are drawn small, up to ``per_category`` per category (first by path), on
-one contact sheet per category. Assets are re-read from ``raw`` with the
-loader the run used and cleaned by the same filters, so the picture shows
-what was judged. Files that do not load get no picture (the report says
-why). Rendering: ``curation.render`` with its matplotlib backend (the same
-bytes on every machine).
+one contact sheet per category. Nothing is read twice: a rejected asset's
+thumbnail is drawn by the worker that judged it, while the cleaned asset
+is loaded (``thumbnail``; kept in its ``FileResult`` and so in the resume
+cache), and an accepted asset's tile is drawn from its shard row (the
+normalized mesh and joints the dataset holds). Only a rejected result
+without a thumbnail (a cache written by an older rigbench) is re-read from
+``raw`` with the loader the run used. Files that do not load get no
+picture (the report says why). Rendering: ``curation.render``'s raster
+backend (PIL, a few ms a picture, the same bytes on every machine).
 """
 
 from __future__ import annotations
 
+import base64
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,11 +29,13 @@ import numpy as np
 
 from ..errors import RigbenchError
 
-__all__ = ["Audit", "blamed_joints", "build_audit", "contact_sheet"]
+__all__ = ["Audit", "blamed_joints", "build_audit", "contact_sheet", "thumbnail"]
 
 _MAX_FACES = 1500  # thumbnails: a face subsample is enough to see the shape
-# matplotlib, not pyvista: the same PNG bytes on every machine (no GL stack, no probe) and faster here.
-_BACKEND = "matplotlib"
+# Not pyvista nor matplotlib: the same PNG bytes on every machine (no GL stack, no probe), ~5 ms a picture
+# against ~300 ms for a matplotlib 3D axes (and ~0.6 s to import it).
+_BACKEND = "raster"
+_SIZE = 240  # rejected thumbnails; accepted tiles are 3/4 of it
 
 
 @dataclass
@@ -58,13 +65,41 @@ def blamed_joints(asset: Any, reason: str, filter_config: Any) -> np.ndarray:
     return np.zeros(0, np.int64)
 
 
+def _few(faces: Any) -> np.ndarray:
+    faces = np.asarray(faces)
+    if len(faces) > _MAX_FACES:
+        faces = faces[np.linspace(0, len(faces) - 1, _MAX_FACES).astype(np.int64)]
+    return faces
+
+
 def _frame(asset: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices, faces, joints) in the normalized frame, faces subsampled evenly for speed."""
     norm = asset.normalization
-    faces = np.asarray(asset.faces)
-    if len(faces) > _MAX_FACES:
-        faces = faces[np.linspace(0, len(faces) - 1, _MAX_FACES).astype(np.int64)]
-    return norm.apply(asset.vertices), faces, norm.apply(asset.skeleton.joints)
+    return norm.apply(asset.vertices), _few(asset.faces), norm.apply(asset.skeleton.joints)
+
+
+def _draw_rejected(asset: Any, reason: str, filter_config: Any, size: int) -> tuple[bytes, int]:
+    from .render import render_asset
+
+    v, f, j = _frame(asset)
+    blamed = blamed_joints(asset, reason, filter_config)
+    # The title names the verdict; the caption under it names the file.
+    png = render_asset(v, f, (j, asset.skeleton.parents), marks=j[blamed], title=str(reason), size=size,
+                       backend=_BACKEND)
+    return png, len(blamed)
+
+
+def thumbnail(asset: Any, reason: str, filter_config: Any, size: int = _SIZE) -> tuple[str | None, int | None]:
+    """(base64 PNG, joints marked) of a rejected, cleaned asset; (None, None) when it cannot be drawn.
+
+    Run by the curation worker that judged the asset; never raises (a
+    picture must not change a verdict).
+    """
+    try:
+        png, marked = _draw_rejected(asset, reason, filter_config, size)
+    except Exception:
+        return None, None
+    return base64.b64encode(png).decode("ascii"), marked
 
 
 def _load_clean(raw: Path, rec: dict[str, Any], work: Any) -> Any:
@@ -98,33 +133,43 @@ def contact_sheet(tiles: Sequence[tuple[str, bytes]], columns: int = 4) -> bytes
     return buf.getvalue()
 
 
-def build_audit(raw: Path, records: Sequence[dict[str, Any]], work: Any, *, max_rejected: int = 200,
-                per_category: int = 12, size: int = 240) -> Audit:
-    """Render the audit of one curation run; never raises for a bad file (it is noted instead)."""
+def build_audit(raw: Path, records: Sequence[dict[str, Any]], work: Any, *,
+                thumbs: Mapping[str, tuple[str | None, int | None]] | None = None,
+                rows: Mapping[str, Callable[[], dict[str, Any]]] | None = None, max_rejected: int = 200,
+                per_category: int = 12, size: int = _SIZE) -> Audit:
+    """Render the audit of one curation run; never raises for a bad file (it is noted instead).
+
+    thumbs: path -> (base64 PNG, joints marked) the workers drew for
+    rejected assets; rows: path -> loader of an accepted asset's shard row
+    (its tile is drawn from it). An accepted path without a row, or a
+    rejected one that loaded but has no thumbnail, is read from ``raw``.
+    """
     from .render import render_asset
 
+    thumbs, rows = thumbs or {}, rows or {}
     audit = Audit()
     rejected = sorted((r for r in records if r["status"] == "rejected"), key=lambda r: r["path"])
     accepted = sorted((r for r in records if r["status"] == "accepted"), key=lambda r: r["path"])
-    if not rejected and not accepted:
-        return audit
-    backend = _BACKEND
     for k, rec in enumerate(rejected):
+        path = rec["path"]
         if k >= max_rejected:
-            audit.missing[rec["path"]] = f"not drawn: the report draws the first {max_rejected} rejected files"
+            audit.missing[path] = f"not drawn: the report draws the first {max_rejected} rejected files"
+            continue
+        b64, marked = thumbs.get(path) or (None, None)
+        if b64 is not None:
+            audit.rejected[path], audit.marked[path] = base64.b64decode(b64), int(marked or 0)
+            continue
+        if rec.get("n_joints") is None:  # rejected while loading: the verdict's detail says why
+            why = f"{path}: {rec.get('detail') or rec.get('reason')}".replace(str(raw / path), path)[:160]
+            audit.missing[path] = f"no thumbnail: the file does not load ({why})"
             continue
         try:
             asset = _load_clean(raw, rec, work)
+            audit.rejected[path], audit.marked[path] = _draw_rejected(asset, rec.get("reason") or "",
+                                                                      work.filter_config(), size)
         except Exception as err:  # a file that does not load has nothing to draw
-            why = str(err).replace(str(raw / rec["path"]), rec["path"])[:160]
-            audit.missing[rec["path"]] = f"no thumbnail: the file does not load ({why})"
-            continue
-        v, f, j = _frame(asset)
-        blamed = blamed_joints(asset, rec.get("reason") or "", work.filter_config())
-        audit.marked[rec["path"]] = len(blamed)
-        title = str(rec.get("reason"))  # the caption under it names the file
-        audit.rejected[rec["path"]] = render_asset(v, f, (j, asset.skeleton.parents), marks=j[blamed],
-                                                   title=title, size=size, backend=backend)
+            why = str(err).replace(str(raw / path), path)[:160]
+            audit.missing[path] = f"no thumbnail: the file does not load ({why})"
     by_cat: dict[str, list[dict[str, Any]]] = {}
     for rec in accepted:
         by_cat.setdefault(rec.get("category") or "unknown", []).append(rec)
@@ -132,13 +177,23 @@ def build_audit(raw: Path, records: Sequence[dict[str, Any]], work: Any, *, max_
         tiles = []
         for rec in by_cat[cat][:per_category]:
             try:
-                asset = _load_clean(raw, rec, work)
+                v, f, j, parents = _tile_arrays(raw, rec, work, rows.get(rec["path"]))
             except Exception:  # accepted once, unreadable now (moved or changed): skip the tile
                 continue
-            v, f, j = _frame(asset)
-            tiles.append((Path(rec["path"]).name, render_asset(v, f, (j, asset.skeleton.parents), size=size // 4 * 3,
-                                                               backend=backend)))
+            tiles.append((Path(rec["path"]).name, render_asset(v, f, (j, parents), size=size // 4 * 3,
+                                                               backend=_BACKEND)))
         if tiles:
             audit.sheets[cat] = contact_sheet(tiles)
             audit.sheet_counts[cat] = (len(tiles), len(by_cat[cat]))
     return audit
+
+
+def _tile_arrays(raw: Path, rec: dict[str, Any], work: Any,
+                 row: Callable[[], dict[str, Any]] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, faces, joints, parents) of an accepted asset, normalized: from its row, else from the file."""
+    if row is not None:
+        r = row()
+        return r["vertices"], _few(r["faces"]), r["joints"], r["parents"]
+    asset = _load_clean(raw, rec, work)
+    v, f, j = _frame(asset)
+    return v, f, j, asset.skeleton.parents

@@ -43,6 +43,7 @@ _PRELOAD = (
     "rigbench.formats.rignet", "rigbench.formats.usd.read", "rigbench.formats.blend.read", "rigbench.formats.mmd",
     "rigbench.formats.collada", "pxr.Usd", "pxr.UsdSkel",
     "scipy.sparse.csgraph", "scipy.spatial",  # imported lazily by curation.mesh
+    "rigbench.curation.audit", "rigbench.curation.render", "PIL.Image", "PIL.ImageDraw",  # rejected thumbnails
 )
 # The preloads only one format needs: left out when a run has no input of that format
 # (pxr alone is about a second of CPU in the fork server, before the first file).

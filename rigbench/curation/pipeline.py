@@ -234,8 +234,10 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     # files in row order: then each result completes the written prefix.
     tasks.sort(key=lambda t: t.content_id)
     stream = _Shards(out, cache, config, mapping, kept, carry)
+    thumbs = _Thumbs(config.audit_rejected if config.audit else 0)
     try:
         for r in list(results.values()):
+            thumbs.add(r)
             stream.add(r)
         if tasks:
             for result in executor.map(tasks, config.work, cache=cache):
@@ -243,6 +245,7 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
                     cache.put(result)  # failures are not cached: the next run retries them
                 result.row = None
                 results[result.content_id] = result
+                thumbs.add(result)
                 stream.add(result)
                 if progress:
                     progress(len(results), total, result.path)
@@ -271,7 +274,9 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
     if config.audit:
         from .audit import build_audit
 
-        audit = build_audit(raw, records, config.work, max_rejected=config.audit_rejected)
+        rows = {r.path: partial(cache.row, r.content_id) for r in accepted}  # tiles drawn from the rows
+        audit = build_audit(raw, records, config.work, thumbs=thumbs.kept, rows=rows,
+                            max_rejected=config.audit_rejected)
     write_report(out, records, audit)
     fingerprint = curated_fingerprint(config.work.key(), ((r.asset_id, r.path, r.category, groups[r.asset_id])
                                                           for r in accepted))
@@ -329,6 +334,36 @@ def _apply_mapping(r: FileResult, mapping: dict[str, str] | None) -> None:
     given = None if mapping is None else mapping.get(r.asset_id or r.content_id) or mapping.get(r.path)
     if given is not None:
         r.category, r.category_confidence, r.category_source = given, 1.0, "mapping"
+
+
+class _Thumbs:
+    """The workers' thumbnails of the first ``limit`` rejected paths (the ones the report draws).
+
+    A result's thumbnail is moved here (the result keeps none), and only
+    the ``limit`` smallest rejected paths keep theirs (trimmed whenever
+    twice as many are held), so the parent holds O(limit) pictures however
+    many files are rejected.
+    """
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self._kept: dict[str, tuple[str | None, int | None]] = {}
+
+    def add(self, r: FileResult) -> None:
+        thumb, r.thumbnail = (r.thumbnail, r.marked), None
+        if r.status != "rejected" or self.limit <= 0:
+            return
+        self._kept[r.path] = thumb
+        if len(self._kept) >= 2 * self.limit:
+            self._trim()
+
+    def _trim(self) -> None:
+        self._kept = {p: self._kept[p] for p in sorted(self._kept)[: self.limit]}
+
+    @property
+    def kept(self) -> dict[str, tuple[str | None, int | None]]:
+        self._trim()
+        return self._kept
 
 
 class _Shards:

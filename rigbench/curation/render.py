@@ -10,7 +10,9 @@ VTK's EGL (or OSMesa) window, which the pip ``vtk`` wheel selects when
 ``VTK_DEFAULT_OPENGL_WINDOW`` says so. A broken GL stack can crash the
 process rather than raise, so ``renderer()`` first draws a sphere in a child
 process and falls back to matplotlib's 3D axes when that fails or pyvista is
-not installed. Inputs are normalized-frame arrays: vertices (V, 3), faces
+not installed. The "raster" backend (``raster_asset``) draws flat with PIL
+in a few milliseconds (no 3D toolkit, the same bytes everywhere): the
+curation report's thumbnails, drawn in the curation workers. Inputs are normalized-frame arrays: vertices (V, 3), faces
 (F, 3), joints (J, 3), parents (J,) with -1 for the root.
 """
 
@@ -24,7 +26,7 @@ import sys
 
 import numpy as np
 
-__all__ = ["GT_COLOR", "MARK_COLOR", "PRED_COLOR", "render_asset", "render_pair", "renderer"]
+__all__ = ["GT_COLOR", "MARK_COLOR", "PRED_COLOR", "raster_asset", "render_asset", "render_pair", "renderer"]
 
 GT_COLOR = "#1b9e77"  # ground truth: green
 PRED_COLOR = "#d95f02"  # prediction: orange
@@ -134,6 +136,59 @@ def _matplotlib(vertices, faces, skeletons, title: str, size: int, marks=None, *
     return buf.getvalue()
 
 
+def _rgb(color: str) -> tuple[int, int, int]:
+    return int(color[1:3], 16), int(color[3:5], 16), int(color[5:7], 16)
+
+
+# The raster view: turned 25 degrees about the vertical, tilted 12 down (the pyvista view's angles).
+_AZ, _EL = np.radians(25.0), np.radians(12.0)
+_VIEW = (np.array([[1, 0, 0], [0, np.cos(_EL), -np.sin(_EL)], [0, np.sin(_EL), np.cos(_EL)]])
+         @ np.array([[np.cos(_AZ), 0, np.sin(_AZ)], [0, 1, 0], [-np.sin(_AZ), 0, np.cos(_AZ)]]))
+
+
+def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", size: int = 240,
+                 mesh_alpha: float = 0.2) -> bytes:
+    """PNG bytes drawn flat with PIL: translucent mesh, ``skeletons`` [(joints, parents, colour)], ``marks``.
+
+    Orthographic, Y up; the normalized frame's unit cube fills about 80% of
+    the picture. Faces are drawn in the order given (translucent faces of
+    one colour composite the same in any order), marks last so they show.
+    """
+    from PIL import Image, ImageDraw
+
+    cap = 14 if title else 0  # a line of text above the drawing
+    img = Image.new("RGB", (size, size + cap), "white")
+    draw = ImageDraw.Draw(img, "RGBA")
+    k = size * 0.8
+
+    def px(points) -> np.ndarray:
+        p = np.asarray(points, float).reshape(-1, 3) @ _VIEW.T
+        return np.stack([size / 2 + k * p[:, 0], cap + size / 2 - k * p[:, 1]], axis=1)
+
+    v = np.asarray(vertices, float)
+    if len(v) and len(faces):
+        tri = px(v)[np.asarray(faces, np.int64)].round(1).tolist()
+        fill = (*_rgb(_MESH_COLOR), round(255 * mesh_alpha))
+        for t in tri:
+            draw.polygon([tuple(q) for q in t], fill=fill)
+    for joints, parents, color in skeletons:
+        j = px(joints).round(1)
+        rgb = _rgb(color)
+        for p, c in _bones(j, parents).tolist():
+            draw.line([tuple(j[p]), tuple(j[c])], fill=rgb, width=2)
+        for x, y in j.tolist():
+            draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=rgb)
+    if marks is not None and len(marks):
+        rgb = _rgb(MARK_COLOR)
+        for x, y in px(marks).round(1).tolist():
+            draw.ellipse([x - 5, y - 5, x + 5, y + 5], fill=rgb)
+    if title:
+        draw.text((4, 1), title[: size // 6], fill="black")
+    buf = io.BytesIO()
+    img.save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def render_asset(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -146,8 +201,11 @@ def render_asset(
 ) -> bytes:
     """PNG bytes: the mesh, one skeleton ``(joints, parents)`` in green and ``marks`` (K, 3) in magenta.
 
-    Inputs in the normalized frame. ``backend`` as for ``render_pair``.
+    Inputs in the normalized frame. ``backend`` as for ``render_pair``, or "raster" (``raster_asset``).
     """
+    if backend == "raster":
+        return raster_asset(vertices, faces, [(skeleton[0], skeleton[1], GT_COLOR)], marks=marks, title=title,
+                            size=size)
     # Thumbnails: a denser mesh and a closer camera than the gallery's, to read them small.
     return _render(vertices, faces, [(skeleton[0], skeleton[1], GT_COLOR)], title, size, backend, marks,
                    mesh_alpha=0.2, zoom=1.6)

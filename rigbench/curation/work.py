@@ -95,6 +95,10 @@ class FileResult:
     load_s: float | None = None
     total_s: float | None = None
     row_bytes: int | None = None  # in-memory size of the shard row (sizes shards)
+    # A rejected asset that loaded: the report's thumbnail (base64 PNG, so the cache's JSON header keeps it)
+    # and how many joints it marks as the ones the verdict blames (curation/audit.py).
+    thumbnail: str | None = field(default=None, repr=False)
+    marked: int | None = None
     row: dict[str, Any] | None = field(default=None, repr=False)
 
     def meta(self) -> dict[str, Any]:
@@ -153,10 +157,15 @@ def process_file(task: FileTask, config: WorkConfig) -> FileResult:
         if not assets:
             return FileResult(task.path, task.content_id, "rejected", "no_skeleton", "no rigged asset in the file",
                               format=task.format, load_s=load_s, total_s=time.perf_counter() - t0)
-        result = _curate_asset(task, config, assets[0], load_s)
+        result, clean = _judge(task, config, assets[0], load_s)
         if len(assets) > 1 and result.status == "accepted":
             result.status, result.reason = "rejected", "multiple_skeletons"
             result.detail, result.row = f"the file holds {len(assets)} separate rigged assets", None
+        if result.status == "rejected":
+            # Drawn here, while the asset is loaded: the report never reads the file again.
+            from .audit import thumbnail
+
+            result.thumbnail, result.marked = thumbnail(clean, result.reason or "", config.filter_config())
         result.total_s = time.perf_counter() - t0
         return result
     except MemoryError:
@@ -167,6 +176,12 @@ def process_file(task: FileTask, config: WorkConfig) -> FileResult:
 
 
 def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float) -> FileResult:
+    """The verdict (and row) of one loaded asset."""
+    return _judge(task, config, asset, load_s)[0]
+
+
+def _judge(task: FileTask, config: WorkConfig, asset: Any, load_s: float) -> tuple[FileResult, Any]:
+    """(the verdict and row, the cleaned asset the verdict is about)."""
     from ..semantics.categories import explain_category
     from ..semantics.lexicon import source_names
     from .dedup import fingerprint
@@ -189,7 +204,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
         result.status, result.reason = "rejected", rejects[0].code
         more = f" (+{len(rejects) - 1} more: {', '.join(f.code for f in rejects[1:])})" if len(rejects) > 1 else ""
         result.detail = rejects[0].detail + more
-        return result
+        return result, asset
     # The normalized frame (the floats of ``asset.normalized()``, without building a record),
     # and the per-face terms that sampling and the fingerprint share.
     joints, vertices = (asset.normalization.apply(x) for x in (sk.joints, asset.vertices))
@@ -200,7 +215,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
                                          terms=terms)
     except RigbenchError as err:
         result.status, result.reason, result.detail = "rejected", err.code, str(err)
-        return result
+        return result, asset
     result.fingerprint = str(fingerprint(asset, frame=(joints, vertices), terms=terms))
     skin = asset.skin
     warnings = list(asset.warnings) + ([task.note] if task.note else [])
@@ -229,7 +244,7 @@ def _curate_asset(task: FileTask, config: WorkConfig, asset: Any, load_s: float)
         "flags": [f.code for f in findings],
         "warnings": warnings,
     }
-    return result
+    return result, asset
 
 
 def warm_up(config: WorkConfig) -> None:
@@ -249,5 +264,8 @@ def warm_up(config: WorkConfig) -> None:
         skin = SkinWeights(np.arange(4), np.array([0, 1, 2, 4]), np.ones(4, np.float32))
         asset = RiggedAsset("0" * 64, "warm-up", "rignet", verts, faces, sk, skin)
         _curate_asset(FileTask("warm-up", "", "rignet", "0" * 64), config, asset, 0.0)
+        from .audit import thumbnail
+
+        thumbnail(asset, "multiple_roots", config.filter_config(), size=16)  # PIL's PNG writer and fonts
     except Exception:  # warming is an optimisation: a failure here must not stop a worker
         pass
