@@ -44,6 +44,11 @@ def curate(
 
     Example: rigbench curate raw/ out/ --workers 8 --min-joints 5
     """
+    if raw is not None and out is not None and executor == "local" and raw.is_dir():
+        # The workers' fork server imports beside this process's own imports and discovery.
+        from ..curation.prestart import early_start
+
+        early_start(raw)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from ..curation.pipeline import CurateConfig

@@ -14,7 +14,6 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Collection, Iterator, Sequence
@@ -24,6 +23,7 @@ from typing import Any
 
 from ..errors import RigbenchError
 from .cache import ResultCache
+from .prestart import PRELOAD
 from .work import FileResult, FileTask, WorkConfig, failure, process_file, warm_up
 
 __all__ = ["LocalExecutor", "RayExecutor", "make_executor"]
@@ -33,30 +33,6 @@ Work = Callable[[FileTask, WorkConfig], FileResult]
 _READY = "ready"  # a worker's first message: it started, so a later death is its file's fault
 _MAX_START_FAILURES = 3
 _START_TIMEOUT = 120.0  # seconds a fresh worker may take to import rigbench and say it is ready
-
-# Imported once by the fork server, so no worker (nor a replacement after a
-# crash) pays these imports again (~2 s with pxr); a module that cannot be
-# imported here is skipped by multiprocessing and imported on first use.
-_PRELOAD = (
-    "rigbench.curation.work", "rigbench.curation.filters", "rigbench.curation.sampling", "rigbench.curation.dedup",
-    "rigbench.semantics.categories", "rigbench.formats.fbx.read", "rigbench.formats.gltf.read",
-    "rigbench.formats.rignet", "rigbench.formats.usd.read", "rigbench.formats.blend.read", "rigbench.formats.mmd",
-    "rigbench.formats.collada", "pxr.Usd", "pxr.UsdSkel",
-    "scipy.sparse.csgraph", "scipy.spatial",  # imported lazily by curation.mesh
-    "rigbench.curation.audit", "rigbench.curation.render", "PIL.Image", "PIL.ImageDraw",  # rejected thumbnails
-)
-# The preloads only one format needs: left out when a run has no input of that format
-# (pxr alone is about a second of CPU in the fork server, before the first file).
-_FORMAT_PRELOAD = {
-    "usd": ("rigbench.formats.usd.read", "pxr.Usd", "pxr.UsdSkel"),
-    "fbx": ("rigbench.formats.fbx.read",),
-    "gltf": ("rigbench.formats.gltf.read",),
-    "rignet": ("rigbench.formats.rignet",),
-    "blend": ("rigbench.formats.blend.read",),
-    "mmd": ("rigbench.formats.mmd",),
-    "collada": ("rigbench.formats.collada",),
-}
-
 
 def _worker_main(conn: Connection, fn: Work, config: WorkConfig, memory_limit: int | None,
                  cache: ResultCache | None) -> None:
@@ -134,21 +110,19 @@ class LocalExecutor:
         # has rigbench and numpy imported, so starting (and restarting after a
         # crash) is cheap and never inherits the parent's threads (progress bar).
         self._ctx = mp.get_context("forkserver")
-        self._ctx.set_forkserver_preload(list(_PRELOAD))
+        self._ctx.set_forkserver_preload(list(PRELOAD))
 
-    def prestart(self, formats: Collection[str] | None = None) -> None:
+    def prestart(self, formats: Collection[str] | None = None, inputs: int | None = None) -> None:
         """Start the fork server (its imports take seconds) in the background, e.g. while inputs are hashed.
 
-        ``formats``: the loader formats the run will see (None: all); the
-        fork server then preloads only their readers. A fork server that
-        is already running (an earlier run in this process) is reused as it is.
+        ``formats``: the loader formats the run will see (None: all);
+        ``inputs``: how many files it has; the fork server then preloads
+        only what such a run needs (``prestart.preload_for``). A fork server
+        that is already running is reused as it is.
         """
-        from multiprocessing import forkserver
+        from .prestart import start
 
-        if formats is not None:
-            unused = {m for f, mods in _FORMAT_PRELOAD.items() if f not in formats for m in mods}
-            self._ctx.set_forkserver_preload([m for m in _PRELOAD if m not in unused])
-        threading.Thread(target=forkserver.ensure_running, daemon=True).start()
+        start(formats, inputs)
 
     def _spawn(self, fn: Work, config: WorkConfig) -> _Slot:
         parent, child = self._ctx.Pipe(duplex=True)

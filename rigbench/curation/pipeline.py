@@ -201,7 +201,7 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
                              config.memory_limit)
     disc = discover(raw, exclude=[out])
     if hasattr(executor, "prestart"):
-        executor.prestart({item.format for item in disc.inputs})
+        executor.prestart({item.format for item in disc.inputs}, len(disc.inputs))
     records: list[dict[str, Any]] = [
         {"path": s.path, "status": s.status, "reason": s.reason, "detail": s.detail, "format": s.format}
         for s in disc.skipped
