@@ -63,6 +63,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from . import interrupts
 
+    if argv is None:  # the console command (a test calling main([...]) starts nothing early)
+        from .curation.prestart import early_start_argv
+
+        # `rigbench curate`: the workers' fork server starts before typer parses the command line.
+        early_start_argv(sys.argv[1:])
     previous = {sig: signal.getsignal(sig) for sig in interrupts.SIGNALS}
     interrupts.install()
     try:

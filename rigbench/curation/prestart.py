@@ -16,7 +16,7 @@ import threading
 from collections.abc import Collection
 from pathlib import Path
 
-__all__ = ["PRELOAD", "early_start", "preload_for", "start"]
+__all__ = ["PRELOAD", "early_start", "early_start_argv", "preload_for", "start"]
 
 # Imported once by the fork server, so no worker (nor a replacement after a
 # crash) pays these imports again; a module that cannot be imported here is
@@ -50,6 +50,8 @@ _SUFFIX = {".glb": "gltf", ".gltf": "gltf", ".vrm": "gltf", ".fbx": "fbx", ".usd
            ".obj": "rignet", ".txt": "rignet"}
 _ARCHIVES = (".zip", ".tar", ".gz", ".tgz", ".7z")
 _EARLY_MAX_ENTRIES = 2000  # a bigger RAW is left to the pipeline's own start, after discovery
+_FLAGS = ("--keep-cache",)  # the curate options that take no value
+_started = False
 
 
 def preload_for(formats: Collection[str] | None, inputs: int | None) -> list[str]:
@@ -72,6 +74,8 @@ def start(formats: Collection[str] | None = None, inputs: int | None = None) -> 
     import multiprocessing as mp
     from multiprocessing import forkserver
 
+    global _started
+    _started = True
     mp.get_context("forkserver").set_forkserver_preload(preload_for(formats, inputs))
     threading.Thread(target=forkserver.ensure_running, daemon=True).start()
 
@@ -102,7 +106,40 @@ def _glance(raw: Path) -> tuple[set[str], int] | None:
 
 
 def early_start(raw: Path) -> None:
-    """Start the fork server now when ``raw`` is a small folder (a quick look says what to preload)."""
+    """Start the fork server now when ``raw`` is a small folder (a quick look says what to preload).
+
+    Does nothing when this process has started it already.
+    """
+    if _started:
+        return
     seen = _glance(Path(raw))
     if seen is not None:
         start(*seen)
+
+
+def early_start_argv(args: list[str]) -> None:
+    """``early_start`` for a ``rigbench curate RAW OUT ...`` command line, before typer parses it.
+
+    Reads only what it must (the two positional arguments, --executor); a
+    command line it does not follow starts nothing here (the pipeline
+    starts the fork server itself, later).
+    """
+    if not args or args[0] != "curate":
+        return
+    positional, executor, i = [], "local", 1
+    while i < len(args):
+        arg = args[i]
+        if arg in ("--help", "-h"):
+            return
+        if arg.startswith("-") and arg not in _FLAGS:
+            name, eq, value = arg.partition("=")
+            if not eq:
+                i += 1
+                value = args[i] if i < len(args) else ""
+            if name == "--executor":
+                executor = value
+        elif not arg.startswith("-"):
+            positional.append(arg)
+        i += 1
+    if executor == "local" and len(positional) >= 2 and Path(positional[0]).is_dir():
+        early_start(Path(positional[0]))
