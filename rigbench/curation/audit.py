@@ -129,7 +129,7 @@ def contact_sheet(tiles: Sequence[tuple[str, bytes]], columns: int = 4) -> bytes
         sheet.paste(im, (x, y))
         draw.text((x + 4, y + h + 2), caption[: w // 7], fill="black")
     buf = io.BytesIO()
-    sheet.save(buf, format="PNG")
+    sheet.save(buf, format="PNG", compress_level=1)
     return buf.getvalue()
 
 

@@ -185,7 +185,7 @@ def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", siz
     if title:
         draw.text((4, 1), title[: size // 6], fill="black")
     buf = io.BytesIO()
-    img.save(buf, format="PNG")
+    img.save(buf, format="PNG", compress_level=1)  # level 1: a fifth larger than the default, faster
     return buf.getvalue()
 
 
