@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -49,8 +50,6 @@ def curate(
         from ..curation.prestart import early_start
 
         early_start(raw)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
     from ..curation.pipeline import CurateConfig
     from ..curation.pipeline import curate as run
     from ..curation.work import WorkConfig
@@ -74,6 +73,11 @@ def curate(
     config = CurateConfig(work=WorkConfig(min_joints=min_joints, points=points), workers=workers,
                           timeout=timeout or None, executor=executor, ray_address=ray_address,
                           shard_bytes=shard_bytes, categories=categories, memory_limit=mem, keep_cache=keep_cache)
+    if not sys.stdout.isatty():  # no bar to draw (a pipe, a log): rich is not even imported (~0.1 s)
+        typer.echo(run(raw, out, config).line())
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
     columns = (TextColumn("curate"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]} files/s"), TimeRemainingColumn())
     with Progress(*columns, transient=True) as bar:
