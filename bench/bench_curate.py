@@ -17,7 +17,8 @@ Sections:
 - fixed: ``rigbench curate`` over the first 20 corpus FBX/GLB files with one
   worker: wall time, the per-file work inside the worker (manifest
   ``total_s``) and wall - work (start-up, imports, worker start, shards,
-  report); also the CPU of the whole process tree, and ``rigbench --help``;
+  report); the CPU of the whole process tree (steadier on a loaded
+  machine); the same on one tiny file, and ``rigbench --help``;
 - scale: assets/s and peak RSS (largest process, and the whole tree) at
   each worker count, on the corpus and on N synthetic assets (with defects:
   each defect's reason is checked against the expected one);
@@ -255,20 +256,21 @@ def fixed_cost(raw20: Path, trees: list[tuple[str, Path]], rounds: int, tmp: Pat
     (one / "x.obj").write_text("v 0 0 0\n")
     print(f"\n== fixed cost: rigbench curate on {len(list(raw20.iterdir()))} corpus files, 1 worker "
           f"(best of {rounds}, alternating); and on 1 tiny file; and --help")
-    print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'1-file wall':>11} {'1-file CPU':>10} "
-          f"{'--help wall':>11} {'--help CPU':>10}")
+    print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'CPU s':>6} {'1-file wall':>11} "
+          f"{'1-file CPU':>10} {'--help wall':>11} {'--help CPU':>10}")
     best: dict[str, dict[str, float]] = {}
     for _ in range(rounds):
         for name, tree in trees:
             r = curate(raw20, tmp / f"fixed-{name}", ["--workers", "1"], tree)
             o = curate(one, tmp / f"fixed1-{name}", ["--workers", "1"], tree)
             h = run([sys.executable, "-m", "rigbench.cli", "--help"], tree)
-            row = {"wall": r["wall"], "work": r["work"], "fixed": r["wall"] - r["work"], "one": o["wall"],
-                   "one_cpu": o["cpu"], "help": h["wall"], "help_cpu": h["cpu"]}
+            row = {"wall": r["wall"], "work": r["work"], "fixed": r["wall"] - r["work"], "cpu": r["cpu"],
+                   "one": o["wall"], "one_cpu": o["cpu"], "help": h["wall"], "help_cpu": h["cpu"]}
             best[name] = {k: min(v, best.get(name, {}).get(k, v)) for k, v in row.items()}
     for name, _ in trees:
         b = best[name]
-        print(f"{name:>7} {b['wall']:7.2f} {b['work']:7.2f} {b['fixed']:9.2f} {b['one']:11.2f} {b['one_cpu']:10.2f} "
+        print(f"{name:>7} {b['wall']:7.2f} {b['work']:7.2f} {b['fixed']:9.2f} {b['cpu']:6.2f} {b['one']:11.2f} "
+              f"{b['one_cpu']:10.2f} "
               f"{b['help']:11.2f} {b['help_cpu']:10.2f}")
 
 
