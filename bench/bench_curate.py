@@ -158,7 +158,17 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3, quiet: bool = False) -
     from rigbench.curation.sampling import sample_surface, seed_for
     from rigbench.curation.work import FileTask, WorkConfig, _curate_asset, _load, warm_up
     from rigbench.dataset.shards import write_shards
-    from rigbench.semantics.categories import infer_category
+    try:  # what the pipeline runs: the skeleton, the file's own names and the mesh (issue 14)
+        from rigbench.semantics.categories import explain_category
+        from rigbench.semantics.lexicon import source_names
+
+        def categorize(sk, path, vertices):
+            return explain_category(sk, source_names(path), vertices)
+    except ImportError:  # an older tree: the skeleton alone
+        from rigbench.semantics.categories import infer_category
+
+        def categorize(sk, path, vertices):
+            return infer_category(sk)
 
     def best(fn):  # ((best wall seconds, best CPU seconds of this process), last value)
         times, cpus, out = [], [], None
@@ -189,7 +199,7 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3, quiet: bool = False) -
             if verdict.rejected:
                 continue
             sk = verdict.asset.skeleton
-            t_cat, _ = best(lambda sk=sk: infer_category(sk))
+            t_cat, _ = best(lambda sk=sk, a=verdict.asset, p=task.path: categorize(sk, p, a.vertices))
 
             def sample(a=verdict.asset):  # as work._curate_asset: normalize, per-face terms, sample
                 frame = tuple(a.normalization.apply(x) for x in (a.skeleton.joints, a.vertices))
