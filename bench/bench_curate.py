@@ -1,7 +1,7 @@
 """Curation benchmark: per-stage CPU before/after, fixed cost, assets/s, peak RSS, disk, scale.
 
 Usage: python bench/bench_curate.py [--corpus DIR] [--synth N] [--workers 1,2] [--baseline DIR]
-                                    [--sections stages,fixed,scale,disk] [--rounds 3]
+                                    [--sections stages,fixed,scale,disk] [--rounds 3] [--no-bytecode]
 
 ``--baseline DIR``: a checkout of an older rigbench (e.g. ``git worktree add
 /tmp/base <commit>``). Every "before / after" figure runs both trees in this
@@ -74,9 +74,19 @@ def _tree(pid: int, table: dict[int, tuple[int, int, float]]) -> list[int]:
     return found
 
 
+# Where the child processes keep compiled bytecode (None: as this environment says). A
+# user's install has its modules compiled (pip writes .pyc files; Python writes them on
+# first import); with PYTHONDONTWRITEBYTECODE set, as on some shared machines, every run
+# compiles rigbench's sources again in the parent and in the fork server (~0.2 s each).
+PYCACHE: Path | None = None
+
+
 def run(cmd: list[str], tree: Path) -> dict:
     """Run ``cmd`` with ``tree``'s rigbench; wall s, CPU s of its process tree, peak RSS (tree, one process)."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    if PYCACHE is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tree, env=env)
     stats = {"peak_tree": 0, "peak_proc": 0, "cpu": {}}
@@ -264,6 +274,8 @@ def fixed_cost(raw20: Path, trees: list[tuple[str, Path]], rounds: int, tmp: Pat
     one = tmp / "one-file"
     one.mkdir(exist_ok=True)
     (one / "x.obj").write_text("v 0 0 0\n")
+    for name, tree in trees:  # untimed: compiles the bytecode (see PYCACHE), loads the files into the page cache
+        curate(raw20, tmp / f"fixed-{name}", ["--workers", "1"], tree)
     print(f"\n== fixed cost: rigbench curate on {len(list(raw20.iterdir()))} corpus files, 1 worker "
           f"(best of {rounds}, alternating); and on 1 tiny file; and --help")
     print(f"{'tree':>7} {'wall s':>7} {'work s':>7} {'wall-work':>9} {'CPU s':>6} {'1-file wall':>11} "
@@ -364,6 +376,9 @@ def main() -> None:
     ap.add_argument("--timeout", default="120")
     ap.add_argument("--baseline", help="an older rigbench checkout to compare against (before / after)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="leave PYTHONDONTWRITEBYTECODE as it is (default: children cache bytecode under a "
+                         "temporary prefix, as an installed rigbench has it)")
     ap.add_argument("--sections", default="stages,fixed,scale,disk")
     ap.add_argument("--stages-json", help=argparse.SUPPRESS)  # internal: one tree's stage CPU as JSON
     args = ap.parse_args()
@@ -376,6 +391,9 @@ def main() -> None:
     corpus = Path(args.corpus)
     extra = ["--timeout", args.timeout]
     tmp = Path(tempfile.mkdtemp(prefix="bench_curate_"))
+    global PYCACHE
+    if not args.no_bytecode:
+        PYCACHE = tmp / "pycache"
     try:
         if corpus.is_dir() and "stages" in sections:
             stage_compare(_fbx_glb_raw(corpus, tmp), trees, args.rounds)
