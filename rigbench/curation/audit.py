@@ -113,11 +113,11 @@ def _load_clean(raw: Path, rec: dict[str, Any], work: Any) -> Any:
     return filter_asset(assets[0], work.filter_config()).asset
 
 
-def contact_sheet(tiles: Sequence[tuple[str, bytes]], columns: int = 4) -> bytes:
-    """One PNG of ``tiles`` (caption, png bytes) in a grid, captions under each tile."""
+def contact_sheet(tiles: Sequence[tuple[str, Any]], columns: int = 4) -> bytes:
+    """One PNG of ``tiles`` (caption, png bytes or a PIL image) in a grid, captions under each tile."""
     from PIL import Image, ImageDraw
 
-    images = [Image.open(io.BytesIO(png)).convert("RGB") for _, png in tiles]
+    images = [(Image.open(io.BytesIO(t)) if isinstance(t, bytes) else t).convert("RGB") for _, t in tiles]
     w = max(im.width for im in images)
     h = max(im.height for im in images)
     cap = 16
@@ -144,7 +144,7 @@ def build_audit(raw: Path, records: Sequence[dict[str, Any]], work: Any, *,
     (its tile is drawn from it). An accepted path without a row, or a
     rejected one that loaded but has no thumbnail, is read from ``raw``.
     """
-    from .render import render_asset
+    from .render import GT_COLOR, raster_image
 
     thumbs, rows = thumbs or {}, rows or {}
     audit = Audit()
@@ -180,8 +180,8 @@ def build_audit(raw: Path, records: Sequence[dict[str, Any]], work: Any, *,
                 v, f, j, parents = _tile_arrays(raw, rec, work, rows.get(rec["path"]))
             except Exception:  # accepted once, unreadable now (moved or changed): skip the tile
                 continue
-            tiles.append((Path(rec["path"]).name, render_asset(v, f, (j, parents), size=size // 4 * 3,
-                                                               backend=_BACKEND)))
+            # As render_asset's raster, kept as an image: the sheet is its only use.
+            tiles.append((Path(rec["path"]).name, raster_image(v, f, [(j, parents, GT_COLOR)], size=size // 4 * 3)))
         if tiles:
             audit.sheets[cat] = contact_sheet(tiles)
             audit.sheet_counts[cat] = (len(tiles), len(by_cat[cat]))

@@ -23,10 +23,12 @@ import io
 import os
 import subprocess
 import sys
+from typing import Any
 
 import numpy as np
 
-__all__ = ["GT_COLOR", "MARK_COLOR", "PRED_COLOR", "raster_asset", "render_asset", "render_pair", "renderer"]
+__all__ = ["GT_COLOR", "MARK_COLOR", "PRED_COLOR", "raster_asset", "raster_image", "render_asset", "render_pair",
+           "renderer"]
 
 GT_COLOR = "#1b9e77"  # ground truth: green
 PRED_COLOR = "#d95f02"  # prediction: orange
@@ -148,7 +150,16 @@ _VIEW = (np.array([[1, 0, 0], [0, np.cos(_EL), -np.sin(_EL)], [0, np.sin(_EL), n
 
 def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", size: int = 240,
                  mesh_alpha: float = 0.2) -> bytes:
-    """PNG bytes drawn flat with PIL: translucent mesh, ``skeletons`` [(joints, parents, colour)], ``marks``.
+    """PNG bytes of ``raster_image``."""
+    buf = io.BytesIO()
+    img = raster_image(vertices, faces, skeletons, marks=marks, title=title, size=size, mesh_alpha=mesh_alpha)
+    img.save(buf, format="PNG", compress_level=1)  # level 1: a fifth larger than the default, faster
+    return buf.getvalue()
+
+
+def raster_image(vertices, faces, skeletons, *, marks=None, title: str = "", size: int = 240,
+                 mesh_alpha: float = 0.2) -> Any:
+    """A PIL RGB image drawn flat: translucent mesh, ``skeletons`` [(joints, parents, colour)], ``marks``.
 
     Orthographic, Y up; the normalized frame's unit cube fills about 80% of
     the picture. Faces are drawn in the order given (translucent faces of
@@ -167,10 +178,12 @@ def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", siz
 
     v = np.asarray(vertices, float)
     if len(v) and len(faces):
-        tri = px(v)[np.asarray(faces, np.int64)].round(1).tolist()
+        # One flat [x0, y0, x1, y1, x2, y2] list per face: PIL takes it as it is.
+        tri = px(v)[np.asarray(faces, np.int64)].round(1).reshape(-1, 6).tolist()
         fill = (*_rgb(_MESH_COLOR), round(255 * mesh_alpha))
+        polygon = draw.polygon
         for t in tri:
-            draw.polygon([tuple(q) for q in t], fill=fill)
+            polygon(t, fill=fill)
     for joints, parents, color in skeletons:
         j = px(joints).round(1)
         rgb = _rgb(color)
@@ -184,9 +197,7 @@ def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", siz
             draw.ellipse([x - 5, y - 5, x + 5, y + 5], fill=rgb)
     if title:
         draw.text((4, 1), title[: size // 6], fill="black")
-    buf = io.BytesIO()
-    img.save(buf, format="PNG", compress_level=1)  # level 1: a fifth larger than the default, faster
-    return buf.getvalue()
+    return img
 
 
 def render_asset(
