@@ -73,9 +73,20 @@ def curate(
     config = CurateConfig(work=WorkConfig(min_joints=min_joints, points=points), workers=workers,
                           timeout=timeout or None, executor=executor, ray_address=ray_address,
                           shard_bytes=shard_bytes, categories=categories, memory_limit=mem, keep_cache=keep_cache)
-    if not sys.stdout.isatty():  # no bar to draw (a pipe, a log): rich is not even imported (~0.1 s)
-        typer.echo(run(raw, out, config).line())
-        return
+    try:
+        # No bar to draw into a pipe or a log: rich is not even imported then (~0.1 s).
+        summary = _with_bar(run, raw, out, config) if sys.stdout.isatty() else run(raw, out, config)
+    finally:
+        # Temporary copies of USD archive members left by a worker that was
+        # killed mid-read (each read removes its own otherwise).
+        from ..formats.usd.source import sweep_stale
+
+        sweep_stale()
+    typer.echo(summary.line())
+
+
+def _with_bar(run, raw: Path, out: Path, config):
+    """``run(raw, out, config)`` under a rich progress bar (files done, files/s, time left)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     columns = (TextColumn("curate"), BarColumn(), MofNCompleteColumn(),
@@ -93,15 +104,7 @@ def curate(
             rate = (done - state["base"]) / elapsed if elapsed > 0 else 0.0
             bar.update(task, completed=done, total=total, rate=f"{rate:.1f}")
 
-        try:
-            summary = run(raw, out, config, progress=progress)
-        finally:
-            # Temporary copies of USD archive members left by a worker that was
-            # killed mid-read (each read removes its own otherwise).
-            from ..formats.usd.source import sweep_stale
-
-            sweep_stale()
-    typer.echo(summary.line())
+        return run(raw, out, config, progress=progress)
 
 
 def register(app: typer.Typer) -> None:
