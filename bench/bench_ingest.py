@@ -85,14 +85,19 @@ def main() -> None:
         compressed_and_archives(Path(args.corpus), args.repeat, fbx_mb_s)
 
 
-def _median_load(path: str | Path, repeat: int) -> float:
+def load_times(path: str | Path, repeat: int) -> list[float]:
+    """Seconds of ``repeat`` loads of ``path`` after one untimed warm-up load."""
     rigbench.load(path)
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         rigbench.load(path)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return times
+
+
+def _median_load(path: str | Path, repeat: int) -> float:
+    return statistics.median(load_times(path, repeat))
 
 
 def _row(label: str, rows: list[tuple[float, int]], fbx_mb_s: float) -> None:

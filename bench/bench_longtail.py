@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import struct
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from bench_ingest import load_times  # bench/ is the script's folder, first on sys.path
 
 import rigbench
 
@@ -81,13 +81,7 @@ def write_dae(path: Path, n: int, n_joints: int = 60) -> None:
 
 
 def best(path: Path, repeat: int) -> float:
-    rigbench.load(path)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        rigbench.load(path)
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(load_times(path, repeat))
 
 
 def main() -> None:
