@@ -161,7 +161,8 @@ def dataset_lock(root: Path, command: str = "rigbench") -> Iterator[None]:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as err:
-            raise RigbenchError(f"{root}: another {command} run is writing this folder") from err
+            raise RigbenchError(f"{root}: another rigbench run is writing this folder ({command} needs it alone); "
+                                "try again when it ends") from err
         yield
 
 

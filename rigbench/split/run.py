@@ -48,7 +48,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..dataset.generations import index_fingerprint
-from ..dataset.reader import ROWS_IN_SPLITS, Dataset, open_dataset
+from ..dataset.reader import ROWS_IN_SPLITS, Dataset, dataset_lock, open_dataset
 from ..dataset.shards import (
     ROW_GROUP_ROWS,
     SHARD_DICTIONARY_COLUMNS,
@@ -299,10 +299,17 @@ def run_split(
     when present, unless ``fresh``. Every check (dataset complete, sizes
     that fit) happens before anything is written; on any error nothing is.
     """
-    from .report import write_report
-
     root = Path(out)
-    ds = open_dataset(root)
+    ds = open_dataset(root)  # first: a folder that is no dataset gets no lock file
+    # Held from the first read: a curate or label run writing the folder meanwhile would
+    # change the rows under the assignment.
+    with dataset_lock(root, "rigbench split"):
+        return _split_locked(root, ds, config, reference, fresh, target_bytes, on_rows, on_total)
+
+
+def _split_locked(root: Path, ds: Dataset, config: SplitConfig, reference: str | Path | None, fresh: bool,
+                  target_bytes: int, on_rows: Callable[[int], None] | None,
+                  on_total: Callable[[int], None] | None) -> SplitSummary:
     try:
         meta = ds.table(columns=META_COLUMNS)
     except (OSError, KeyError, pa.ArrowException) as err:
@@ -318,6 +325,16 @@ def run_split(
     assert moved == 0, "an existing asset changed split"  # guaranteed by assign_splits
     if on_total is not None:
         on_total(meta.num_rows)
+
+    final = _write_split(root, ds, meta, col, result, config, previous_from, target_bytes, on_rows)
+    return SplitSummary(final, result, previous_from, moved)
+
+
+def _write_split(root: Path, ds: Dataset, meta: pa.Table, col: dict[str, list], result: SplitResult,
+                 config: SplitConfig, previous_from: str | None, target_bytes: int,
+                 on_rows: Callable[[int], None] | None) -> Path:
+    """Write ``root/splits`` from a temporary folder swapped in whole, then move the rows there; returns it."""
+    from .report import write_report
 
     final = root / "splits"
     tmp = root / f".splits.tmp-{os.getpid()}"
@@ -344,7 +361,7 @@ def run_split(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return SplitSummary(final, result, previous_from, moved)
+    return final
 
 
 def _write_index(folder: Path, curated_index: str, result: SplitResult, config: SplitConfig,

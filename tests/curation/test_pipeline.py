@@ -310,7 +310,7 @@ def test_a_second_run_on_the_same_out_is_refused(tmp_path):
     (out / ".cache").mkdir()
     with open(out / ".lock", "w") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
-        with pytest.raises(RigbenchError, match="another rigbench curate run is writing this folder"):
+        with pytest.raises(RigbenchError, match=r"writing this folder \(rigbench curate needs it alone\)"):
             curate(tmp_path / "raw", out)
     assert curate(tmp_path / "raw", out).counts["inputs"] == 0  # free again: an empty RAW is an empty dataset
 

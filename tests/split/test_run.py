@@ -1,6 +1,7 @@
 import csv
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -133,6 +134,11 @@ def test_growing_the_dataset_moves_no_asset(out, tmp_path, capsys):
     assert read_previous(other / "splits" / "split.parquet") == after
 
 
+
+def _data_files(folder: Path) -> list[str]:
+    """The folder's entries but the write lock (``.lock``, which split holds as curate does: bookkeeping, no data)."""
+    return sorted(p.name for p in folder.iterdir() if p.name != ".lock")
+
 @pytest.mark.parametrize("args, needle", [
     (["--test", "1.5"], "--test 1.5: a fraction must lie in (0, 1)"),
     (["--test", "0"], "--test 0: the split cannot be empty"),
@@ -145,7 +151,7 @@ def test_growing_the_dataset_moves_no_asset(out, tmp_path, capsys):
 ])
 def test_bad_options_write_nothing(small, capsys, args, needle):
     _one_line_error(capsys, ["split", str(small), "--stratify", *args], needle)
-    assert sorted(p.name for p in small.iterdir()) == ["index.json", "manifest.parquet", "shards"]
+    assert _data_files(small) == ["index.json", "manifest.parquet", "shards"]
 
 
 def test_missing_or_half_written_dataset(small, tmp_path, capsys):
@@ -159,7 +165,7 @@ def test_corrupt_shard_is_one_line_and_writes_nothing(small, capsys):
     shard = sorted((small / "shards").iterdir())[0]
     shard.write_bytes(b"\0" * shard.stat().st_size)  # same size: passes the index check, fails to parse
     _one_line_error(capsys, ["split", str(small), "--stratify"], "cannot read the curated shards")
-    assert sorted(p.name for p in small.iterdir()) == ["index.json", "manifest.parquet", "shards"]
+    assert _data_files(small) == ["index.json", "manifest.parquet", "shards"]
 
 
 def test_half_written_previous_split_is_refused(small, capsys):
@@ -211,3 +217,12 @@ def test_the_split_moves_the_rows_and_a_resplit_rewrites_only_what_changes(small
                for a in pq.read_table(small / "splits" / e["path"], columns=["asset_id"]).column(0).to_pylist()]
         assert ids == sorted(ids) and all(expected[a] == s for a in ids)
     assert open_dataset(small).table().sort_by("asset_id").equals(before)
+
+
+def test_split_refuses_a_folder_another_writer_holds(small, capsys):
+    """A curate (or label, tokenize) run holding the dataset's lock: split says so and writes nothing."""
+    from rigbench.dataset import dataset_lock
+
+    with dataset_lock(small, "rigbench curate"):
+        _one_line_error(capsys, ["split", str(small), "--stratify"], "(rigbench split needs it alone)")
+    assert _data_files(small) == ["index.json", "manifest.parquet", "shards"]
