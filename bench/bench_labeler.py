@@ -36,15 +36,8 @@ from pathlib import Path
 
 import torch
 
-from rigbench.models.labeler import (
-    LabelerConfig,
-    dataset_samples,
-    folder_samples,
-    load_labeler,
-    save_labeler,
-    synth_samples,
-    train_labeler,
-)
+from rigbench.models.labeler import LabelerConfig, load_labeler, save_labeler, train_labeler
+from rigbench.models.labeler_data import dataset_samples, folder_samples, synth_samples
 from rigbench.semantics.labels import RuleLabeler
 
 

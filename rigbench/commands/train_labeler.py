@@ -51,8 +51,9 @@ def train_labeler(
         import safetensors  # noqa: F401
         import torch  # noqa: F401
 
-        from ..models.labeler import LabelerConfig, dataset_samples, save_labeler, synth_samples
+        from ..models.labeler import LabelerConfig, save_labeler
         from ..models.labeler import train_labeler as fit
+        from ..models.labeler_data import dataset_samples, synth_samples
     except ImportError as err:
         raise RigbenchError(f"train-labeler needs torch and safetensors: pip install torch==2.13.0 safetensors "
                             f"({err})") from err

@@ -11,13 +11,13 @@ from rigbench.models.labeler import (  # noqa: E402
     MAX_SPD,
     N_FEATURES,
     LabelerConfig,
-    Sample,
     features,
     graph_relations,
     load_labeler,
     save_labeler,
     train_labeler,
 )
+from rigbench.models.labeler_data import Sample  # noqa: E402
 from rigbench.resources import taxonomy  # noqa: E402
 from rigbench.skeleton import Skeleton  # noqa: E402
 from rigbench.synth.assets import synthesize  # noqa: E402
@@ -142,7 +142,7 @@ def test_folder_samples_take_a_vrm_files_own_map(corpus, tmp_path):
     import json
     import struct
 
-    from rigbench.models.labeler import folder_samples
+    from rigbench.models.labeler_data import folder_samples
 
     data = (corpus / "longtail/gltf-compressed/vrm-addon__extensions_required.vrm").read_bytes()
     n = struct.unpack_from("<I", data, 12)[0]

@@ -45,7 +45,8 @@ def _one_thread():
 def run(tmp_path_factory):
     """A tiny labeler trained on synth skeletons (library call; the CLI has its own test below)."""
     _torch()
-    from rigbench.models.labeler import LabelerConfig, save_labeler, synth_samples, train_labeler
+    from rigbench.models.labeler import LabelerConfig, save_labeler, train_labeler
+    from rigbench.models.labeler_data import synth_samples
 
     cfg = LabelerConfig(n_layer=1, n_head=2, n_embd=16, steps=10, batch_size=4, warmup=2)
     return save_labeler(train_labeler(synth_samples(8, seed=1), cfg), tmp_path_factory.mktemp("labeler") / "run")
@@ -168,7 +169,8 @@ def test_without_torch_the_model_options_say_what_to_install(fresh_out, monkeypa
 def test_train_labeler_end_to_end(built, tmp_path, capsys):
     _torch()
     from rigbench.formats.reading import load
-    from rigbench.models.labeler import load_labeler, synth_samples
+    from rigbench.models.labeler import load_labeler
+    from rigbench.models.labeler_data import synth_samples
 
     pristine = _bytes(built / "out")
     out = tmp_path / "run"
@@ -209,7 +211,7 @@ def test_train_labeler_refuses_bad_input_before_training(tmp_path, capsys):
 
 def test_dataset_samples_rule_label_each_row_with_its_category(built):
     _torch()
-    from rigbench.models.labeler import dataset_samples
+    from rigbench.models.labeler_data import dataset_samples
     from rigbench.semantics.labels import RuleLabeler
 
     samples, skipped = dataset_samples([built / "out"])
@@ -222,7 +224,7 @@ def test_dataset_samples_rule_label_each_row_with_its_category(built):
 
 def test_folder_samples_count_each_rignet_pair_once(built):
     _torch()
-    from rigbench.models.labeler import folder_samples
+    from rigbench.models.labeler_data import folder_samples
 
     samples = folder_samples(built / "raw")
     assert len(samples) == 14  # 14 synth assets: GLBs and OBJ + _rig.txt pairs, one sample each
