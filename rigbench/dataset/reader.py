@@ -133,8 +133,10 @@ def open_dataset(out: str | Path, *, verify: bool = False, index_dir: str | None
     entries = [(base, e) for e in files] + ([(base, index["manifest"])] if index.get("manifest") else [])
     if index_dir is None and index.get("rows_in") == ROWS_IN_SPLITS:
         if not (root / ROWS_IN_SPLITS / "index.json").is_file():
+            fix = (f"run `rigbench split {root}` to put back the previous split"
+                   if any(root.glob(f".{ROWS_IN_SPLITS}.old-*/index.json")) else "re-run curation")
             raise RigbenchError(f"{root}: half-written split: index.json says the rows are in {ROWS_IN_SPLITS}/, "
-                                f"but {ROWS_IN_SPLITS}/index.json is missing; re-run curation")
+                                f"but {ROWS_IN_SPLITS}/index.json is missing; {fix}")
         split_index = open_dataset(root, verify=verify, index_dir=ROWS_IN_SPLITS).index
         shards = tuple(f"{ROWS_IN_SPLITS}/{e['path']}" for e in split_index["files"])
     for at, entry in entries:

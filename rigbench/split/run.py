@@ -32,6 +32,7 @@ rewrites only the files whose rows change.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import heapq
 import io
@@ -79,6 +80,7 @@ class SplitSummary:
     result: SplitResult
     previous_from: str | None
     moved: int
+    restored: str | None = None  # the set-aside folder an interrupted re-split left, put back first
 
     def line(self) -> str:
         t = self.result.totals()
@@ -86,7 +88,8 @@ class SplitSummary:
         drift = {s: d for s, d in self.result.drift().items() if d}
         if drift:  # kept assets pin the counts: say so, and how to start over
             tail += "; quota drift " + ", ".join(f"{s} {d:+d}" for s, d in drift.items()) + " (--fresh re-splits)"
-        return (f"split {sum(t.values())} assets: train {t['train']}, val {t['val']}, test {t['test']} "
+        note = f"restored splits/ from {self.restored} (an earlier re-split died mid-swap); " if self.restored else ""
+        return (f"{note}split {sum(t.values())} assets: train {t['train']}, val {t['val']}, test {t['test']} "
                 f"({len(self.result.quotas)} strata; {tail}) -> {self.splits_dir}")
 
 
@@ -300,11 +303,50 @@ def run_split(
     that fit) happens before anything is written; on any error nothing is.
     """
     root = Path(out)
+    restored = _restore_interrupted_swap(root)
     ds = open_dataset(root)  # first: a folder that is no dataset gets no lock file
     # Held from the first read: a curate or label run writing the folder meanwhile would
     # change the rows under the assignment.
     with dataset_lock(root, "rigbench split"):
-        return _split_locked(root, ds, config, reference, fresh, target_bytes, on_rows, on_total)
+        summary = _split_locked(root, ds, config, reference, fresh, target_bytes, on_rows, on_total)
+    return dataclasses.replace(summary, restored=restored.name if restored else None)
+
+
+def _restore_interrupted_swap(root: Path) -> Path | None:
+    """Put back ``splits/`` when a re-split died between its two renames; returns the folder it came from.
+
+    ``dataset.shards.swap_in`` moves the old ``splits`` aside as
+    ``.splits.old-PID`` before renaming the new one in. When the rows live
+    in the splits and only the set-aside copy holds them (its process gone),
+    that copy is the dataset's last complete state.
+    """
+    if (root / ROWS_IN_SPLITS / "index.json").is_file():
+        return None
+    try:
+        rows_in = json.loads((root / "index.json").read_text()).get("rows_in")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if rows_in != ROWS_IN_SPLITS:
+        return None
+    for old in sorted(root.glob(f".{ROWS_IN_SPLITS}.old-*")):
+        pid = old.name.rsplit("-", 1)[-1]
+        if not pid.isdigit() or _running(int(pid)) or not (old / "index.json").is_file():
+            continue
+        if (root / ROWS_IN_SPLITS).exists():
+            shutil.rmtree(root / ROWS_IN_SPLITS)  # a half-moved new folder with no index: not a split
+        os.replace(old, root / ROWS_IN_SPLITS)
+        return old
+    return None
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return pid != os.getpid()
 
 
 def _split_locked(root: Path, ds: Dataset, config: SplitConfig, reference: str | Path | None, fresh: bool,

@@ -1,5 +1,6 @@
 import csv
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import pytest
 
 from rigbench.cli import main
 from rigbench.dataset.reader import open_dataset
+from rigbench.errors import RigbenchError
 from rigbench.schema import ASSIGNMENT_SCHEMA, SPLIT_SCHEMA
 from rigbench.split.assign import SPLITS
 from rigbench.split.run import read_previous
@@ -226,3 +228,20 @@ def test_split_refuses_a_folder_another_writer_holds(small, capsys):
     with dataset_lock(small, "rigbench curate"):
         _one_line_error(capsys, ["split", str(small), "--stratify"], "(rigbench split needs it alone)")
     assert _data_files(small) == ["index.json", "manifest.parquet", "shards"]
+
+
+def test_resplit_killed_between_its_renames_is_put_back(small, capsys):
+    """swap_in sets the old splits/ aside, then renames the new one in: a death in between loses nothing."""
+    assert main(["split", str(small), "--stratify"]) == 0
+    before = {k: v for k, v in _folder_bytes(small / "splits").items() if k.endswith(".parquet")}
+    rows = open_dataset(small).table(columns=["asset_id"]).num_rows
+    os.replace(small / "splits", small / ".splits.old-99999999")  # no such process: the re-split is dead
+    with pytest.raises(RigbenchError, match=r"half-written split.*rigbench split .* to put back the previous split"):
+        open_dataset(small)
+    capsys.readouterr()
+    assert main(["split", str(small), "--stratify"]) == 0
+    assert "restored splits/ from .splits.old-99999999" in capsys.readouterr().out
+    assert open_dataset(small).table(columns=["asset_id"]).num_rows == rows
+    after = {k: v for k, v in _folder_bytes(small / "splits").items() if k.endswith(".parquet")}
+    assert after == before  # the same shards and assignment, the kept split re-derived
+    assert not list(small.glob(".splits.old-*"))
