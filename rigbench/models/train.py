@@ -44,6 +44,7 @@ from ..dataset.generations import check_labels_current, check_source, source_of
 from ..errors import RigbenchError
 from ..interrupts import Interrupted, deferred
 from ..tokenization import get_tokenizer
+from ..tokenization.quantize import check_range, quant_range
 from ..version import __version__
 from .config import ModelConfig, get_config
 from .data import Augment, ShardStream, StreamState, split_files
@@ -161,6 +162,8 @@ def load_run(run: str | Path, map_location: str = "cpu") -> tuple[SkeletonModel,
         load_model(model, str(weights), device=map_location)
     except (RuntimeError, OSError, SafetensorError) as err:
         raise RigbenchError(f"{weights}: weights do not fit the run's config ({str(err).splitlines()[0]})") from err
+    check_range(meta.get("tokenizer", {}).get("range"), f"{run}: this model's tokens were",
+                "retrain it with this rigbench (rigbench train)")
     return model.to(map_location), meta
 
 
@@ -296,7 +299,7 @@ def train(data: str | Path, run: str | Path, tcfg: TrainConfig, model: str | Mod
     elif rank == 0:
         run.mkdir(parents=True, exist_ok=True)
         meta = {"model": mcfg.to_dict(), "train": dataclasses.asdict(tcfg),
-                "tokenizer": {"name": tcfg.tokenizer, "bins": tcfg.bins}, "data": str(data),
+                "tokenizer": {"name": tcfg.tokenizer, "bins": tcfg.bins, "range": quant_range()}, "data": str(data),
                 "source": source_of(data, split=True),
                 "created_by": f"rigbench {__version__}", "world_size": world}
         (run / "config.json").write_text(json.dumps(meta, indent=2))

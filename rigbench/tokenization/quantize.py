@@ -21,12 +21,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import TokenizationError
+from ..errors import RigbenchError, TokenizationError
 
-__all__ = ["HALF", "MARGIN", "dequantize", "find_collisions", "quantize", "voxel_keys"]
+__all__ = ["HALF", "MARGIN", "check_range", "dequantize", "find_collisions", "quant_range", "quantize", "voxel_keys"]
 
 MARGIN = 0.0625  # quantization range beyond the mesh box, per side (fraction of the size)
 HALF = 0.5 + MARGIN  # half-width of the quantization range
+
+
+def quant_range() -> list[float]:
+    """The quantization range ``[-HALF, HALF]`` as token sets and training runs record it."""
+    return [-HALF, HALF]
+
+
+def check_range(recorded: object, what: str, refresh: str) -> None:
+    """Refuse tokens (or a model) made under another quantization range: bins would decode to other places.
+
+    ``recorded``: the ``range`` an artifact saved (None: saved before ranges
+    were recorded, taken as made by this rigbench); ``what``: the artifact in
+    words, ending in a verb ("OUT: token shards tokens/semantic-128 were"); ``refresh``: what rebuilds it.
+    """
+    if recorded is not None and [float(x) for x in recorded] != quant_range():  # type: ignore[union-attr]
+        raise RigbenchError(f"{what} quantized over {list(recorded)}, "  # type: ignore[call-overload]
+                            f"this rigbench quantizes over {quant_range()}: {refresh}")
 
 
 def quantize(points: np.ndarray, bins: int, clip: bool = True, *, half: float = HALF) -> np.ndarray:

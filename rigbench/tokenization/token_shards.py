@@ -39,6 +39,7 @@ from ..errors import RigbenchError, SequenceTooLongError, TokenizationError
 from ..schema import SCHEMA_VERSION, TOKEN_SCHEMA
 from ..semantics.labels import RuleLabeler
 from .dataset_ops import read_skeletons
+from .quantize import check_range, quant_range
 from .tokenizers import SCHEMES, Tokenizer, get_tokenizer
 
 __all__ = ["SchemeStats", "TokenizeSummary", "parse_schemes", "token_set", "tokenize_dataset"]
@@ -169,7 +170,7 @@ def _finish(root: Path, source: Path, tok: Tokenizer, stats: SchemeStats, writer
 
     writer.flush()
     index = {"schema_version": SCHEMA_VERSION, "kind": "tokens", "created_by": f"rigbench {__version__}",
-             "tokenizer": {"scheme": tok.name, "bins": tok.bins, "vocab_size": tok.vocab.size,
+             "tokenizer": {"scheme": tok.name, "bins": tok.bins, "range": quant_range(), "vocab_size": tok.vocab.size,
                            "pad": tok.vocab.pad, "bos": tok.vocab.bos, "eos": tok.vocab.eos,
                            "group": tok.vocab.group},
              "split": summary.split,
@@ -283,4 +284,6 @@ def token_set(out: str | Path, scheme: str, bins: int = 128) -> Dataset:
     split = ds.index.get("split")
     refresh = f"rigbench tokenize {root} --scheme {scheme} --bins {bins}{f' --split {split}' if split else ''} --write"
     check_source(root, ds.index.get("source"), f"token shards {folder}", refresh)
+    recorded = (ds.index.get("tokenizer") or {}).get("range")
+    check_range(recorded, f"{root}: token shards {folder} were", f"run `{refresh}`")
     return ds

@@ -48,7 +48,13 @@ def test_resume_continues_the_uninterrupted_loss_curve(dataset, tmp_path):
     for name in ("config.json", "model.safetensors", "optimizer.safetensors", "loss.png"):
         assert (tmp_path / "cut" / name).is_file()
     model, meta = load_run(tmp_path / "cut")
-    assert meta["tokenizer"] == {"name": "semantic", "bins": 128} and model.config.n_embd == 64
+    assert meta["tokenizer"] == {"name": "semantic", "bins": 128, "range": [-0.5625, 0.5625]}
+    assert model.config.n_embd == 64
+    # a run whose bins meant another range (rigbench before the 1/16 margin) decodes elsewhere: refused
+    meta["tokenizer"]["range"] = [-0.5, 0.5]
+    (tmp_path / "cut" / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(RigbenchError, match=r"tokens were quantized over \[-0.5, 0.5\], this rigbench quantizes"):
+        load_run(tmp_path / "cut")
 
 
 def test_resume_without_a_checkpoint_is_a_one_line_error(dataset, tmp_path):

@@ -16,7 +16,7 @@ from rigbench.schema import TOKEN_SCHEMA
 from rigbench.tokenization import SCHEMES, get_tokenizer
 from rigbench.tokenization.dataset_ops import label_dataset, row_skeleton
 from rigbench.tokenization.quantize import quantize
-from rigbench.tokenization.token_shards import parse_schemes, tokenize_dataset
+from rigbench.tokenization.token_shards import parse_schemes, token_set, tokenize_dataset
 
 
 @pytest.fixture
@@ -98,6 +98,7 @@ def test_write_token_shards(labelled):
         folder = labelled / "tokens" / f"{scheme}-128"
         index = json.loads((folder / "index.json").read_text())
         assert index["kind"] == "tokens" and index["tokenizer"]["scheme"] == scheme and index["split"] == "train"
+        assert index["tokenizer"]["range"] == [-0.5625, 0.5625]  # the mesh box + 1/16 a side the bins span
         tables = []
         for f in index["files"]:
             p = folder / f["path"]
@@ -121,6 +122,13 @@ def test_write_token_shards(labelled):
                 checked += 1
         assert checked >= 5
     assert not list((labelled / "tokens").glob(".*"))  # no temporaries left
+    token_set(labelled, "semantic", 128)  # current: opens
+    path = labelled / "tokens" / "semantic-128" / "index.json"
+    index = json.loads(path.read_text())
+    index["tokenizer"]["range"] = [-0.5, 0.5]
+    path.write_text(json.dumps(index))
+    with pytest.raises(RigbenchError, match=r"were quantized over \[-0.5, 0.5\].*run `rigbench tokenize"):
+        token_set(labelled, "semantic", 128)
 
 
 def test_bad_input_is_one_line(labelled, tmp_path, capsys):
