@@ -167,7 +167,10 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3, quiet: bool = False) -
     from rigbench.curation.pipeline import _hash_input
     from rigbench.curation.sampling import sample_surface, seed_for
     from rigbench.curation.work import FileTask, WorkConfig, _curate_asset, _load, warm_up
-    from rigbench.dataset.shards import write_shards
+    try:
+        from rigbench.dataset.shards import write_shards
+    except ImportError:  # a tree from before the package floors (the shard writer was in curation)
+        from rigbench.curation.shards import write_shards
     try:  # what the pipeline runs: the skeleton, the file's own names and the mesh (issue 14)
         from rigbench.semantics.categories import explain_category
         from rigbench.semantics.lexicon import source_names
@@ -175,7 +178,10 @@ def stages(raw: Path, limit: int = 300, repeats: int = 3, quiet: bool = False) -
         def categorize(sk, path, vertices):
             return explain_category(sk, source_names(path), vertices)
     except ImportError:  # an older tree: the skeleton alone
-        from rigbench.semantics.categories import infer_category
+        try:
+            from rigbench.semantics.categories import infer_category
+        except ImportError:  # from before the package floors
+            from rigbench.curation.categories import infer_category
 
         def categorize(sk, path, vertices):
             return infer_category(sk)
