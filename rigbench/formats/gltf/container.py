@@ -88,6 +88,7 @@ class Document:
     def accessor(self, index: object) -> np.ndarray:
         """Accessor ``index`` as an (count, n) array (matrices: (count, 4, 4) etc.).
 
+        The array may be a read-only view of the buffer: copy it to change it.
         Integer data stays integer unless ``normalized``, which maps it to
         float32 in [0, 1] or [-1, 1]; sparse substitution is applied.
         """
@@ -236,7 +237,8 @@ def _view_bytes(doc: Document, index: object, where: str) -> tuple[memoryview, i
     """(bytes of bufferView ``index``, its byteStride or None), bounds checked."""
     view = doc.item("bufferViews", index)
     name = f"bufferViews[{index}]"
-    ext = next(((view.get("extensions") or {}).get(e) for e in MESHOPT if e in (view.get("extensions") or {})), None)
+    exts = view.get("extensions")
+    ext = next((exts[e] for e in MESHOPT if e in exts), None) if isinstance(exts, dict) else None
     if ext is not None:
         # The plain bytes exist only compressed: decode once, keep for later accessors.
         if index not in doc.views:
@@ -267,7 +269,7 @@ def _view_bytes(doc: Document, index: object, where: str) -> tuple[memoryview, i
 
 def _strided(raw: memoryview, offset: int, stride: int | None, count: int, dtype: np.dtype,
              cols: int, rows: int, where: str) -> np.ndarray:
-    """(count, cols*rows) array of ``dtype`` read from ``raw`` (copied, bounds checked)."""
+    """(count, cols*rows) array of ``dtype`` over ``raw`` (a read-only view where the layout allows; bounds checked)."""
     col_bytes = rows * dtype.itemsize
     col_stride = col_bytes if cols == 1 else (col_bytes + 3) // 4 * 4
     elem = col_stride * (cols - 1) + col_bytes
@@ -286,7 +288,9 @@ def _strided(raw: memoryview, offset: int, stride: int | None, count: int, dtype
         (count, cols, rows), dtype, buffer=raw, offset=offset,
         strides=(stride, col_stride, dtype.itemsize),
     )
-    return np.array(out, order="C").reshape(count, cols * rows)
+    # No copy: every reader converts (astype, concatenate) what it keeps, and the view
+    # saves a copy of each vertex attribute (a third of a small character's load).
+    return out.reshape(count, cols * rows)
 
 
 def _read_accessor(doc: Document, index: object) -> np.ndarray:
@@ -310,6 +314,7 @@ def _read_accessor(doc: Document, index: object) -> np.ndarray:
             raise CorruptFileError(None, f"{where} has count {count} and no bufferView")
         values = np.zeros((count, cols * rows), dtype)
     if "sparse" in acc:
+        values = np.array(values)  # writable
         _apply_sparse(doc, acc["sparse"], values, dtype, cols, rows, where)
     if acc.get("normalized") and dtype.kind in "iu":
         values = _normalize(values)

@@ -54,11 +54,12 @@ def _weights(doc: Document, index: object, where: str, warnings: list[str]) -> n
         # the flag is still meant as fractions of the type's maximum.
         warnings.append(f"{where} weights are integers without 'normalized': treated as normalized")
         w = w.astype(np.float32) / np.float32(np.iinfo(w.dtype).max)
-    return w.astype(np.float32)
+    return w
 
 
 def _influences(doc: Document, attrs: dict, n: int, where: str,
                 warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(joints (n, K) unsigned, weights (n, K) float) as stored (``read_mesh`` converts them once per mesh)."""
     joints, weights = [], []
     for set_index in range(8):
         j_key, w_key = f"JOINTS_{set_index}", f"WEIGHTS_{set_index}"
@@ -74,10 +75,12 @@ def _influences(doc: Document, attrs: dict, n: int, where: str,
             raise CorruptFileError(
                 None, f"{where} {j_key}/{w_key} shapes {j.shape}/{w.shape} do not match {n} vertices"
             )
-        joints.append(j.astype(np.int64))
+        joints.append(j)
         weights.append(w)
     if not joints:
         return np.zeros((n, 0), np.int64), np.zeros((n, 0), np.float32)
+    if len(joints) == 1:
+        return joints[0], weights[0]
     return np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
 
 
@@ -119,27 +122,36 @@ def read_mesh(doc: Document, mesh_index: int, warnings: list[str]) -> MeshData:
             idx = doc.accessor(prim["indices"])
             if idx.shape[1:] != (1,) or idx.dtype.kind != "u":
                 raise CorruptFileError(None, f"{where} indices are not unsigned integer scalars")
-            idx = idx[:, 0].astype(np.int64)
+            idx = idx[:, 0]
             if len(idx) and idx.max() >= n:
                 raise CorruptFileError(None, f"{where} index {int(idx.max())} >= vertex count {n}")
+            idx = idx.astype(np.int64)
         else:
             idx = np.arange(n, dtype=np.int64)
         j, w = _influences(doc, attrs, n, where, warnings)
-        parts.append((pos.astype(np.float64), triangles(idx, mode), j, w))
+        parts.append((pos, triangles(idx, mode), j, w))
     if not parts:
         z = np.zeros((0, 3))
         return MeshData(z, z.astype(np.int64), np.zeros((0, 0), np.int64), np.zeros((0, 0), np.float32))
     k = max(part[2].shape[1] for part in parts)
-    offsets = np.cumsum([0] + [len(part[0]) for part in parts[:-1]])
     if any(part[2].shape[1] == 0 for part in parts) and k:
         warnings.append(f"meshes[{mesh_index}]: some primitives have no JOINTS_0/WEIGHTS_0")
-
-    def pad(a: np.ndarray) -> np.ndarray:
-        return np.pad(a, ((0, 0), (0, k - a.shape[1])))
-
+    # One conversion per mesh into arrays of the final dtypes (not per primitive and
+    # attribute): the primitives' influences fill the first columns, the rest stay 0.
+    sizes = [len(part[0]) for part in parts]
+    total = sum(sizes)
+    joints = np.zeros((total, k), np.int64)
+    weights = np.zeros((total, k), np.float32)
+    faces = []
+    o = 0
+    for (_, tri, j, w), n in zip(parts, sizes):
+        joints[o : o + n, : j.shape[1]] = j
+        weights[o : o + n, : w.shape[1]] = w
+        faces.append(tri + o if o else tri)
+        o += n
     return MeshData(
-        positions=np.concatenate([part[0] for part in parts]),
-        faces=np.concatenate([part[1] + o for part, o in zip(parts, offsets)]),
-        joints=np.concatenate([pad(part[2]) for part in parts]),
-        weights=np.concatenate([pad(part[3]) for part in parts]),
+        positions=np.concatenate([part[0] for part in parts], dtype=np.float64),
+        faces=np.concatenate(faces) if len(faces) > 1 else faces[0],
+        joints=joints,
+        weights=weights,
     )

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CorruptFileError, EmptyAssetError, LoadError
-from ...skeleton import RiggedAsset, Skeleton, SkinWeights, apply_matrix, topological_order
+from ...skeleton import Normalization, RiggedAsset, Skeleton, SkinWeights, apply_matrix, topological_order
 from .container import Document, parse
 from .mesh import MeshData, read_mesh
 from .scene import (
@@ -238,13 +238,17 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
     disagree = 0
     for sk in skins:
         warnings.append(f"{sk.name}: {sk.why}")
-        for j, pos, mat in zip(sk.joints, sk.bind, sk.bind_mats):
+        shared = []
+        for k, (j, pos, mat) in enumerate(zip(sk.joints, sk.bind, sk.bind_mats)):
             if j not in bind:
                 joint_nodes.append(j)
                 bind[j] = pos
                 bind_mat[j] = mat
-            elif np.abs(bind[j] - pos).max() > 1e-4 * extent:
-                disagree += 1
+            else:
+                shared.append(k)
+        if shared:  # joints an earlier skin placed: one comparison for all of them
+            first = np.array([bind[sk.joints[k]] for k in shared])
+            disagree += int((np.abs(first - sk.bind[shared]).max(axis=1) > 1e-4 * extent).sum())
     if disagree:
         warnings.append(f"{disagree} shared joint(s) bind differently in later skins; first skin's kept")
     jp, extra, n_trees = _joint_tree(nodes, parents, joint_nodes, warnings)
@@ -312,16 +316,32 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
     skin = SkinWeights(np.concatenate(sv), np.concatenate(sj), np.concatenate(sw)) if sv else None
     if verts and skin is None:
         warnings.append("skinned meshes carry no JOINTS_0/WEIGHTS_0: no skin weights")
+    vertices = np.concatenate(verts) if verts else np.zeros((0, 3))
+    vertices.flags.writeable = False  # ours alone: RiggedAsset keeps it without a copy
     return RiggedAsset(
         asset_id=asset_id,
         source=str(path),
         format="gltf",
-        vertices=np.concatenate(verts) if verts else np.zeros((0, 3)),
+        vertices=vertices,
         faces=np.concatenate(faces) if faces else np.zeros((0, 3), np.int32),
         skeleton=skeleton,
         skin=skin,
+        normalization=_normalization(vertices),
         n_trees=n_trees,
         warnings=tuple(warnings),
         label_hints=tuple((names[where], cls, src) for node, cls, src in vrm_hints(doc.json, len(nodes))
                           if (where := joint_index.get(node)) is not None),
     )
+
+
+def _normalization(vertices: np.ndarray) -> Normalization | None:
+    """``Normalization.of_points(vertices)`` (None without vertices: the asset then uses its joints).
+
+    The bounding box is taken one coordinate at a time: ``min(axis=0)`` over
+    (V, 3) float64 runs ten times slower (about a tenth of a GLB's load).
+    """
+    if not len(vertices) or not np.isfinite(vertices).all():
+        return None  # (non-finite: RiggedAsset refuses the mesh before it needs one)
+    lo = [vertices[:, k].min() for k in range(3)]
+    hi = [vertices[:, k].max() for k in range(3)]
+    return Normalization.of_points(np.array([lo, hi]))

@@ -79,10 +79,16 @@ def node_parents(nodes: list) -> np.ndarray:
     return parents
 
 
-def _flat(value: object, width: int) -> bool:
-    """True when ``value`` is a list of ``width`` plain numbers."""
-    return isinstance(value, list) and len(value) == width and all(
-        isinstance(v, (int, float)) for v in value)
+def _stacked(values: list, width: int) -> np.ndarray | None:
+    """(N, width) float64 of N ``width``-number lists, or None when one is anything else.
+
+    Converts as ``local_matrix`` does (``float`` of each value); None values
+    become NaN, which the caller's finiteness check refuses.
+    """
+    if not values:
+        return np.zeros((0, width))
+    a = np.array(values, np.float64)
+    return a if a.shape == (len(values), width) else None
 
 
 def _batched_locals(nodes: list) -> np.ndarray | None:
@@ -91,21 +97,22 @@ def _batched_locals(nodes: list) -> np.ndarray | None:
     n = len(nodes)
     t, r, s = np.zeros((n, 3)), np.zeros((n, 4)), np.ones((n, 3))
     r[:, 3] = 1.0
-    mats: list[tuple[int, object]] = []
+    # One conversion per key over the nodes that have it (a Python check per node and key
+    # cost more than the rest of the scene graph on 60-node rigs).
     try:
-        for k, node in enumerate(nodes):
-            if "matrix" in node:
-                if not _flat(node["matrix"], 16):
+        mat_nodes = [k for k, node in enumerate(nodes) if "matrix" in node]
+        m16 = _stacked([nodes[k]["matrix"] for k in mat_nodes], 16)
+        if m16 is None:
+            return None
+        is_mat = set(mat_nodes)
+        for key, out, width in (("translation", t, 3), ("rotation", r, 4), ("scale", s, 3)):
+            have = [k for k, node in enumerate(nodes) if key in node and k not in is_mat]
+            if have:
+                got = _stacked([nodes[k][key] for k in have], width)
+                if got is None:
                     return None
-                mats.append((k, node["matrix"]))
-                continue
-            for key, out, width in (("translation", t, 3), ("rotation", r, 4), ("scale", s, 3)):
-                if key in node:
-                    if not _flat(node[key], width):
-                        return None
-                    out[k] = node[key]
-        m16 = np.array([m for _, m in mats], np.float64).reshape(len(mats), 16)
-    except (TypeError, ValueError):
+                out[have] = got
+    except (TypeError, ValueError, OverflowError):
         return None
     if not (np.isfinite(t).all() and np.isfinite(r).all() and np.isfinite(s).all() and np.isfinite(m16).all()):
         return None
@@ -123,8 +130,8 @@ def _batched_locals(nodes: list) -> np.ndarray | None:
     local[:, :3, :3] = rot * s[:, None, :]
     local[:, :3, 3] = t
     local[:, 3, 3] = 1.0
-    if mats:
-        local[[k for k, _ in mats]] = m16.reshape(-1, 4, 4).transpose(0, 2, 1)
+    if mat_nodes:
+        local[mat_nodes] = m16.reshape(-1, 4, 4).transpose(0, 2, 1)
     return local
 
 
