@@ -78,6 +78,8 @@ class Document:
     def item(self, key: str, index: object) -> dict:
         """``json[key][index]`` with the index checked."""
         items = self.list(key)
+        if type(index) is int and 0 <= index < len(items) and type(items[index]) is dict:
+            return items[index]  # (the common case, checked in one go: this runs per accessor)
         if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items):
             raise CorruptFileError(None, f"{key} index {index!r} out of range [0, {len(items)})")
         item = items[index]
@@ -228,6 +230,8 @@ def _key(value: object) -> object:
 
 def _int_field(obj: dict, key: str, where: str, default: int | None = None) -> int:
     value = obj.get(key, default)
+    if type(value) is int and value >= 0:
+        return value
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:
         raise CorruptFileError(None, f"{where}.{key} is {value!r}, not a non-negative integer")
     return value

@@ -282,11 +282,12 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
                         None, f"mesh node {u} joint index {int(mesh.joints[bad].max())} out of range "
                         f"for {sk.name} with {len(sk.joints)} joints"
                     )
-                keep = mesh.weights > 0
-                v, slot = np.nonzero(keep)
-                sv.append(v + n_vert)
-                sj.append(skin_to_final[mesh.joints[v, slot]])
-                sw.append(mesh.weights[v, slot])
+                # Nonzero influences in (vertex, slot) order, found in the flat arrays
+                # (a 2-D nonzero and gather cost twice as much).
+                flat = np.flatnonzero(mesh.weights > 0)
+                sv.append(flat // mesh.weights.shape[1] + n_vert)
+                sj.append(skin_to_final[mesh.joints.ravel()[flat]])
+                sw.append(mesh.weights.ravel()[flat])
             verts.append(sk.place(mesh, world[u]))
             faces.append(mesh.faces + n_vert)
             n_vert += n

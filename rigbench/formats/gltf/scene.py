@@ -138,13 +138,14 @@ def _batched_locals(nodes: list) -> np.ndarray | None:
 def world_transforms(nodes: list, parents: np.ndarray) -> np.ndarray:
     """(N, 4, 4) world matrices of the nodes in their current (non-animated) pose."""
     n = len(nodes)
+    plist = parents.tolist()
     children: list[list[int]] = [[] for _ in range(n)]
-    for k, p in enumerate(parents.tolist()):
+    for k, p in enumerate(plist):
         if p >= 0:
             children[p].append(k)
-    # Depth of each node from the roots; a node never reached is on a cycle.
+    # Nodes by depth from the roots; a node never reached is on a cycle.
     levels: list[list[int]] = []
-    level = [k for k in range(n) if parents[k] < 0]
+    level = [k for k, p in enumerate(plist) if p < 0]
     seen = len(level)
     while level:
         levels.append(level)
@@ -152,20 +153,30 @@ def world_transforms(nodes: list, parents: np.ndarray) -> np.ndarray:
         seen += len(level)
         if seen > n:
             break
-    done = np.zeros(n, bool)
-    for level in levels:
-        done[level] = True
-    if not done.all():
+    order = [k for level in levels for k in level]
+    if len(order) != n:
+        done = np.zeros(n, bool)
+        done[order] = True
         raise CorruptFileError(None, f"node hierarchy has a cycle through node {int(np.flatnonzero(~done)[0])}")
     local = _batched_locals(nodes)
     if local is None:
         local = np.stack([local_matrix(node, k) for k, node in enumerate(nodes)]) if n else np.zeros((0, 4, 4))
     # Parents before children, one batched product per depth (45-node rigs:
-    # 0.15 ms instead of 2 ms for a matrix product per node).
-    world = local.copy()
+    # 0.15 ms instead of 2 ms for a matrix product per node), over the nodes
+    # sorted by depth so that each depth is one slice (the same products).
+    by_depth = np.array(order, np.int64)
+    where = np.empty(n, np.int64)
+    where[by_depth] = np.arange(n)
+    parent_at = where[parents[by_depth]]  # (roots: unused)
+    lo = local[by_depth]
+    w = lo.copy()
+    a = len(levels[0]) if levels else 0
     for level in levels[1:]:
-        idx = np.array(level)
-        world[idx] = world[parents[idx]] @ local[idx]
+        b = a + len(level)
+        w[a:b] = w[parent_at[a:b]] @ lo[a:b]
+        a = b
+    world = np.empty_like(w)
+    world[by_depth] = w
     return world
 
 
