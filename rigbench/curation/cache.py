@@ -45,6 +45,18 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"cannot store {type(value).__name__} in a cache entry")
 
 
+def _write_all(fd: int, parts: list[Any]) -> None:
+    """Write the byte-like ``parts`` to ``fd`` in order (``os.writev``, resumed after short writes)."""
+    views = [memoryview(p) for p in parts if len(p)]
+    while views:
+        done = os.writev(fd, views[:1024])  # (IOV_MAX)
+        while views and done >= len(views[0]):
+            done -= len(views[0])
+            views.pop(0)
+        if done:
+            views[0] = views[0][done:]
+
+
 class ResultCache:
     """Read and write cached ``FileResult``s under ``OUT/.cache/<key>/``."""
 
@@ -118,11 +130,16 @@ class ResultCache:
         path = self._path(result.content_id)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         lead = _MAGIC + len(head).to_bytes(8, "little") + head
-        with open(tmp, "wb", buffering=1 << 20) as fh:
-            fh.write(lead + bytes(-len(lead) % _ALIGN))
-            for a in chunks:
-                fh.write(memoryview(a).cast("B"))
-                fh.write(bytes(-a.nbytes % _ALIGN))
+        parts: list[Any] = [lead + bytes(-len(lead) % _ALIGN)]
+        for a in chunks:
+            parts += [memoryview(a).cast("B"), bytes(-a.nbytes % _ALIGN)]
+        # One gathered write straight from the arrays (a buffered file copied every
+        # array into its buffer first); writev may write less than asked: go on from there.
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            _write_all(fd, parts)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
 
     def remove(self) -> None:
