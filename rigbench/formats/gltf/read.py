@@ -275,9 +275,10 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
             mesh = read_mesh(doc, nodes[u].get("mesh"), warnings)
             n = len(mesh.positions)
             if mesh.weights.size:
-                live = mesh.weights != 0
-                bad = live & (mesh.joints >= len(sk.joints))
-                if bad.any():
+                # (the full check only when some joint index is out of range at all)
+                bad = (mesh.weights != 0) & (mesh.joints >= len(sk.joints)) \
+                    if mesh.joints.max() >= len(sk.joints) else None
+                if bad is not None and bad.any():
                     raise CorruptFileError(
                         None, f"mesh node {u} joint index {int(mesh.joints[bad].max())} out of range "
                         f"for {sk.name} with {len(sk.joints)} joints"
