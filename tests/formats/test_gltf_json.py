@@ -10,7 +10,8 @@ import orjson
 import pytest
 
 from rigbench.errors import CorruptFileError
-from rigbench.formats.gltf.container import _decode_any, _decode_json, parse
+from rigbench.formats.gltf.container import parse
+from rigbench.formats.gltf.jsondoc import decode_any, decode_json
 from rigbench.formats.gltf.scene import node_parents, world_transforms
 
 from .test_gltf import QUAD, QUAD_FACES, QUAD_JOINTS, QUAD_WEIGHTS, Gltf, glb_bytes, split_glb
@@ -25,7 +26,7 @@ def test_read_properties_equal_a_full_parse_and_animations_are_skipped(corpus):
     n = struct.unpack_from("<I", data, 12)[0]
     raw = bytes(data[20 : 20 + n])
     full = orjson.loads(raw)
-    got = _decode_json(raw)
+    got = decode_json(raw)
     assert "animations" in full and "animations" not in got
     assert {"nodes", "meshes", "skins", "accessors", "bufferViews", "buffers", "asset"} <= set(got)
     for key, value in got.items():
@@ -43,13 +44,13 @@ def test_read_properties_equal_a_full_parse_and_animations_are_skipped(corpus):
     b'{"nodes": [1], "nodes": [2]}',  # the last of a repeated key wins, as in json
 ])
 def test_what_msgspec_refuses_reads_as_before(text):
-    assert {k: _plain(v) for k, v in _decode_json(text).items()} == _decode_any(text)
+    assert {k: _plain(v) for k, v in decode_json(text).items()} == decode_any(text)
 
 
 def test_bad_utf8_in_a_skipped_property_is_still_an_error():
     text = b'{"asset": {"version": "2.0"}, "materials": [{"name": "\xff"}], "nodes": []}'
     with pytest.raises(CorruptFileError, match="not UTF-8"):
-        _decode_json(text)
+        decode_json(text)
 
 
 def test_accessors_are_read_only_views_and_sparse_ones_are_copies(tmp_path):

@@ -1,10 +1,7 @@
 """glTF 2.0 containers and accessors: GLB chunks, JSON, buffers, typed arrays.
 
-Parses the bytes with msgspec, decoding only the top-level properties the
-loader reads and the accessors and bufferViews it asks for (see
-``_decode_json``), else orjson, else the standard ``json`` module (so that
-errors and the odd non-standard file read as before), and numpy rather
-than pygltflib: pygltflib builds a dataclass per JSON object
+Parses the JSON with ``jsondoc.decode_json`` (only the parts the loader
+reads) and the buffers with numpy rather than pygltflib: pygltflib builds a dataclass per JSON object
 and copies buffers (about 1.6 s for a 2.4 MB character), while this reads the
 same file in a few milliseconds and lets every bounds check name the
 offending value.
@@ -16,20 +13,17 @@ from __future__ import annotations
 
 import base64
 import binascii
-import json
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 from urllib.parse import unquote
 
-import msgspec
 import numpy as np
-import orjson
 
 from ...errors import CorruptFileError, UnsupportedFeatureError, UnsupportedFormatError
 from ..archive import sibling_bytes
 from .compressed import MESHOPT, decode_meshopt_view
+from .jsondoc import decode_json
 
 __all__ = ["DTYPES", "SHAPES", "Document", "parse"]
 
@@ -120,7 +114,7 @@ def parse(path: Path, data: bytes) -> Document:
     if head == GLB_MAGIC or (len(data) < 4 and GLB_MAGIC.startswith(data)):
         doc_json, bin_chunk = _split_glb(data)
     elif data.lstrip(b"\xef\xbb\xbf \t\r\n")[:1] == b"{":
-        doc_json, bin_chunk = _decode_json(data), None
+        doc_json, bin_chunk = decode_json(data), None
     else:
         raise UnsupportedFormatError(None, f"not a glTF file: starts with {head!r}, not 'glTF' or '{{'")
     if not isinstance(doc_json, dict):
@@ -132,96 +126,6 @@ def parse(path: Path, data: bytes) -> Document:
     doc = Document(doc_json, [])
     doc.buffers = [_load_buffer(path, k, b, bin_chunk) for k, b in enumerate(doc.list("buffers"))]
     return doc
-
-
-_UNSET: Any = msgspec.UNSET
-
-
-class _Top(msgspec.Struct):
-    """The top-level glTF properties the loader reads (others, e.g. animations and materials, are
-    skipped undecoded). Accessors and bufferViews stay raw JSON per element until read: in an
-    animated character most of them belong to the animations."""
-
-    asset: Any = _UNSET
-    scene: Any = _UNSET
-    scenes: Any = _UNSET
-    nodes: Any = _UNSET
-    meshes: Any = _UNSET
-    skins: Any = _UNSET
-    buffers: Any = _UNSET
-    accessors: list[msgspec.Raw] = _UNSET
-    bufferViews: list[msgspec.Raw] = _UNSET
-    extensions: Any = _UNSET
-    extensionsUsed: Any = _UNSET
-    extensionsRequired: Any = _UNSET
-    extras: Any = _UNSET
-
-
-_TOP = msgspec.json.Decoder(_Top)
-_ELEMENT = msgspec.json.Decoder()
-
-
-class _LazyItems(list):
-    """A JSON array of raw elements, each decoded (once) when it is first read."""
-
-    def __getitem__(self, i: Any) -> Any:
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
-        value = super().__getitem__(i)
-        if type(value) is msgspec.Raw:
-            try:
-                value = _ELEMENT.decode(value)
-            except msgspec.DecodeError as err:  # (the document as a whole was valid JSON)
-                raise CorruptFileError(None, f"bad glTF JSON: {err}") from err
-            super().__setitem__(i, value)
-        return value
-
-    def __iter__(self) -> Any:
-        return (self[k] for k in range(len(self)))
-
-
-def _decode_json(raw: bytes) -> object:
-    """The glTF JSON object: the properties of ``_Top`` when msgspec reads the document
-    (accessors and bufferViews decoded on first access), else all of it by orjson or json."""
-    # 270 -> 95 us on a Quaternius GLB's 130 KB chunk (its 13 animations and their 400
-    # accessors are never decoded). Whatever msgspec refuses or reads differently from
-    # json (a BOM, NaN, a top level that is not an object, a property of another type)
-    # goes the general way below, with its errors.
-    if not raw.isascii():
-        try:  # msgspec does not check the text of the properties it skips
-            raw.decode("utf-8")
-        except UnicodeDecodeError:
-            return _decode_any(raw)
-    try:
-        top = _TOP.decode(raw)
-    except (msgspec.DecodeError, msgspec.ValidationError):
-        return _decode_any(raw)
-    out = {}
-    for name in _Top.__struct_fields__:
-        value = getattr(top, name)
-        if value is not _UNSET:
-            out[name] = _LazyItems(value) if name in ("accessors", "bufferViews") else value
-    return out
-
-
-def _decode_any(raw: bytes) -> object:
-    # orjson is 2-3x faster than json on the large JSON chunks of animated
-    # characters (a 280 KB chunk: 1.0 ms against 2.8 ms). It refuses what
-    # json accepts (NaN, a BOM, lone surrogates, integers over 64 bits,
-    # nesting over 1024) and gives other messages: any refusal is parsed
-    # again by json, so results and errors are json's.
-    try:
-        return orjson.loads(raw)
-    except orjson.JSONDecodeError:
-        pass
-    try:
-        return json.loads(raw.decode("utf-8-sig"))
-    except UnicodeDecodeError as err:
-        raise CorruptFileError(None, f"glTF JSON is not UTF-8 (byte {err.start})") from err
-    except json.JSONDecodeError as err:
-        raise CorruptFileError(None, f"bad glTF JSON: {err.msg} at line {err.lineno} column {err.colno}") from err
-    except RecursionError as err:
-        raise CorruptFileError(None, "glTF JSON nested too deeply") from err
 
 
 def _split_glb(data: bytes) -> tuple[object, memoryview | None]:
@@ -251,7 +155,7 @@ def _split_glb(data: bytes) -> tuple[object, memoryview | None]:
     if not chunks or chunks[0][0] != CHUNK_JSON:
         raise CorruptFileError(None, "GLB does not start with a JSON chunk")
     bin_chunk = next((c for kind, c in chunks[1:] if kind == CHUNK_BIN), None)
-    return _decode_json(bytes(chunks[0][1])), bin_chunk
+    return decode_json(bytes(chunks[0][1])), bin_chunk
 
 
 def _load_buffer(path: Path, k: int, buf: object, bin_chunk: memoryview | None) -> bytes | memoryview | None:
