@@ -65,36 +65,65 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int = 8192,
     # (the same arithmetic; boolean row indexing of the (n, 2) array costs ~3x more).
     bu, bv = uv[:, 0].copy(), uv[:, 1].copy()
     fold = bu + bv > 1
-    bu, bv = np.where(fold, 1.0 - bu, bu)[:, None], np.where(fold, 1.0 - bv, bv)[:, None]
-    # points = a + ab * u + ac * v per pick, as in-place steps on the gathered
-    # rows (the same operations in the same order, so the same floats). (b -
+    bu, bv = np.where(fold, 1.0 - bu, bu), np.where(fold, 1.0 - bv, bv)
+    # points = a + ab * u + ac * v per pick and coordinate, on 1-D gathers of
+    # each coordinate (contiguous, ~2x faster than gathering (n, 3) rows); the
+    # same operations on the same floats, cast to float32 on assignment. (b -
     # a)[tri] is b[tri] - a[tri] bit for bit: gathering after the per-face
     # arithmetic gives the same floats with fewer gathers.
-    points = np.take(t.a, tri, axis=0)
-    step = np.take(t.ab, tri, axis=0)
-    step *= bu
-    points += step
-    step = np.take(t.ac, tri, axis=0, out=step)
-    step *= bv
-    points += step
-    normals = np.take(cross, tri, axis=0) / (2.0 * np.take(area, tri))[:, None]  # picked faces have area > 0
-    return points.astype(np.float32), normals.astype(np.float32)
+    points = np.empty((n, 3), np.float32)
+    for k in range(3):
+        x = np.take(t.ab[:, k], tri)
+        x *= bu
+        x += np.take(t.a[:, k], tri)
+        y = np.take(t.ac[:, k], tri)
+        y *= bv
+        x += y
+        points[:, k] = x
+    # The unit normal of each picked face, as float32: an elementwise division and cast, so per
+    # face then gathered (when there are fewer faces than picks) is the same floats as per pick.
+    if len(f) <= n:
+        with np.errstate(divide="ignore", invalid="ignore"):  # zero-area faces: never picked
+            unit = (cross / (2.0 * area)[:, None]).astype(np.float32)
+        normals = np.take(unit, tri, axis=0)
+    else:
+        normals = (np.take(cross, tri, axis=0) / (2.0 * np.take(area, tri))[:, None]).astype(np.float32)
+    return points, normals
 
 
-def _pick_faces(cum: np.ndarray, pick: np.ndarray) -> np.ndarray:
+def _pick_faces(cum: np.ndarray, pick: np.ndarray, rounds: int = 6) -> np.ndarray:
     """(n,) ``np.searchsorted(cum, pick, side="right")`` for a nondecreasing ``cum`` (F,), faster.
 
     side="right" never lands on a zero-area face: its cumulative value
     equals its predecessor's, so no draw falls strictly inside it. Rather
     than n bisections (random queries make every step a mispredicted
-    branch), the draws are sorted and merged with ``cum``: the face of the
-    j-th smallest draw is the number of faces whose ``cum`` no draw
-    before it reaches, i.e. #{i: below[i] <= j} with below[i] the count of
-    draws under cum[i]; F bisections into the sorted draws and a running
-    count give exactly the same integers.
+    branch), values are put in ~4F buckets by ``floor(x * s)``, which is
+    monotone in x: every ``cum`` in a lower bucket than a draw is below it
+    and every one in a higher bucket above it, so the answer is the number
+    of ``cum`` values in lower buckets plus those of the draw's own bucket
+    that it reaches. A bucket rarely holds more than one; the few draws
+    still undecided after ``rounds`` steps (long runs of tiny faces) are
+    bisected. The same integers, exactly.
     """
-    order = np.argsort(pick)
-    below = np.searchsorted(pick[order], cum, side="left")
-    tri = np.empty(len(pick), np.intp)
-    tri[order] = np.cumsum(np.bincount(below, minlength=len(pick) + 1))[: len(pick)]
+    n_f = len(cum)
+    n_b = 2 * n_f + 16
+    s = n_b / float(cum[-1]) if cum[-1] > 0 else 0.0
+    bucket_of_cum = np.minimum((cum * s).astype(np.intp), n_b - 1)
+    first = np.zeros(n_b + 1, np.intp)  # first[b]: how many cum values lie in buckets below b
+    np.cumsum(np.bincount(bucket_of_cum, minlength=n_b), out=first[1:])
+    b = (pick * s).astype(np.intp)
+    np.minimum(b, n_b - 1, out=b)
+    tri = first[b]
+    end = first[b + 1]
+    todo = np.flatnonzero(end > tri)  # draws whose bucket holds cum values: count those they reach
+    for _ in range(rounds):
+        if len(todo) == 0:
+            return tri
+        g = tri[todo]
+        step = cum[g] <= pick[todo]
+        todo = todo[step]
+        tri[todo] += 1
+        todo = todo[end[todo] > tri[todo]]
+    if len(todo):
+        tri[todo] = np.searchsorted(cum, pick[todo], side="right")
     return tri

@@ -108,6 +108,12 @@ def test_pick_faces_is_searchsorted():
         pick = rng.random(int(rng.integers(0, 900))) * cum[-1]
         pick[: len(pick) // 4] = rng.choice(cum, len(pick) // 4)  # draws exactly on a boundary
         assert np.array_equal(_pick_faces(cum, pick), np.searchsorted(cum, pick, side="right")), trial
+    # Long runs of tiny faces in one bucket: the bounded stepping hands the rest to bisection.
+    area = np.r_[np.ones(50), np.full(3000, 1e-9), np.zeros(40), np.ones(50)]
+    cum = np.cumsum(area)
+    pick = np.r_[rng.random(5000) * cum[-1], cum[45:3200:7]]
+    for rounds in (0, 1, 6):
+        assert np.array_equal(_pick_faces(cum, pick, rounds), np.searchsorted(cum, pick, side="right"))
 
 
 def test_given_triangle_terms_change_nothing():
