@@ -39,15 +39,24 @@ def weld_vertices(vertices: np.ndarray, tol: float) -> np.ndarray:
     if len(v) == 0:
         return np.zeros(0, np.int64)
     keys = np.floor(v / max(tol, np.finfo(float).tiny) + 0.5)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
+    # Per-column reductions: an axis-0 reduction of an (V, 3) array runs ~6x slower.
+    kmin = [keys[:, k].min() for k in range(3)]
+    dims = [keys[:, k].max() - kmin[k] + 1 for k in range(3)]
     if float(np.prod(dims)) < 2.0**62:
-        # One int64 per vertex: a 1-D unique is ~20x faster than unique(axis=0).
-        k = keys.astype(np.int64)
-        flat = (k[:, 0] * int(dims[1]) + k[:, 1]) * int(dims[2]) + k[:, 2]
-        _, inverse = np.unique(flat, return_inverse=True)
-    else:
-        _, inverse = np.unique(keys.astype(np.int64), axis=0, return_inverse=True)
+        # One int64 per vertex: a 1-D sort is ~20x faster than unique(axis=0).
+        # Column by column: broadcasting a (3,) row over (V, 3) runs a 3-long inner loop per vertex.
+        k0, k1, k2 = ((keys[:, c] - kmin[c]).astype(np.int64) for c in range(3))
+        flat = (k0 * int(dims[1]) + k1) * int(dims[2]) + k2
+        # np.unique(flat, return_inverse=True)'s inverse from one argsort: each key's rank among the distinct ones.
+        order = np.argsort(flat)
+        s = flat[order]
+        new = np.empty(len(s), np.int64)
+        new[0] = 0
+        np.not_equal(s[1:], s[:-1], out=new[1:])
+        inverse = np.empty(len(s), np.int64)
+        inverse[order] = np.cumsum(new)
+        return inverse
+    _, inverse = np.unique(keys.astype(np.int64), axis=0, return_inverse=True)
     return inverse.reshape(-1).astype(np.int64)
 
 
@@ -143,8 +152,10 @@ def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np
     order = keep[np.argsort(comp[keep], kind="stable")]
     c = comp[order]
     starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    lo[c[starts]] = np.minimum.reduceat(v[order], starts, axis=0)
-    hi[c[starts]] = np.maximum.reduceat(v[order], starts, axis=0)
+    for k in range(3):  # per column: an axis-0 reduceat over (V, 3) runs a 3-long inner loop per row
+        col = v[order, k]
+        lo[c[starts], k] = np.minimum.reduceat(col, starts)
+        hi[c[starts], k] = np.maximum.reduceat(col, starts)
     return lo, hi
 
 
@@ -257,9 +268,16 @@ def points_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.
     With ``within=None`` both are exact. With a tolerance, distances <=
     ``within`` are exact; larger ones are a lower bound > ``within`` (face
     -1 when no triangle was examined), which is all a tolerance test needs.
-    A KD-tree on the vertices prefilters triangles: a triangle within r of
-    a point has every vertex within r + longest edge of it, and the nearest
-    vertex distance bounds the surface distance from above.
+    With a tolerance, each point first tries the triangles whose bounding
+    box, grown by ``within``, holds it (a triangle within ``within`` of a
+    point always is one): when the nearest of them is within the tolerance
+    it is the nearest of all, found without a KD-tree (the containment
+    test's usual case, a leaf just outside its part's box). Other points
+    take the KD-tree path: a triangle within r of a point has every vertex
+    within r + longest edge of it, and the nearest vertex distance bounds
+    the surface distance from above. Both paths compute each distance with
+    ``point_triangle_distance`` and break ties towards the lower face
+    index, so they return the same floats and faces.
     """
     points = np.asarray(points, np.float64).reshape(-1, 3)
     v = np.asarray(vertices, np.float64).reshape(-1, 3)
@@ -268,6 +286,46 @@ def points_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.
     face = np.full(len(points), -1, np.int64)
     if len(f) == 0 or len(points) == 0:
         return out, face
+    rest = np.arange(len(points))
+    if within is not None:
+        a, b, c = (np.take(v, f[:, k], axis=0) for k in range(3))
+        # Per-coordinate face boxes, grown by a hair more than ``within`` so that rounding never drops a
+        # triangle at the tolerance (an extra candidate changes nothing: only the nearest counts).
+        pad = float(within) * (1 + 1e-6) + 1e-300
+        lo = [np.minimum(np.minimum(a[:, k], b[:, k]), c[:, k]) for k in range(3)]
+        hi = [np.maximum(np.maximum(a[:, k], b[:, k]), c[:, k]) for k in range(3)]
+        glo, ghi = [x - pad for x in lo], [x + pad for x in hi]
+        missed = []
+        for i, p in enumerate(points.tolist()):
+            box = (glo[0] <= p[0]) & (ghi[0] >= p[0]) & (glo[1] <= p[1]) & (ghi[1] >= p[1])
+            box &= (glo[2] <= p[2]) & (ghi[2] >= p[2])
+            cand = np.flatnonzero(box)
+            if len(cand) > 8:
+                # Only triangles whose box is no farther than the nearest candidate corner can be nearest
+                # (a corner is a surface point); a relative hair of slack keeps rounding from dropping one.
+                gap = [np.maximum(np.maximum(lo[k][cand] - p[k], p[k] - hi[k][cand]), 0.0) for k in range(3)]
+                low = gap[0] * gap[0] + gap[1] * gap[1] + gap[2] * gap[2]
+                ac = a[cand]
+                corner = ((ac[:, 0] - p[0]) ** 2 + (ac[:, 1] - p[1]) ** 2 + (ac[:, 2] - p[2]) ** 2).min()
+                cand = cand[low <= corner * (1 + 1e-6) + 1e-300]
+            if len(cand):
+                d = point_triangle_distance(points[i][None], a[cand], b[cand], c[cand])
+                k = int(np.argmin(d))
+                if d[k] <= within:
+                    out[i], face[i] = float(d[k]), int(cand[k])
+                    continue
+            missed.append(i)
+        rest = np.asarray(missed, np.int64)
+        if len(rest) == 0:
+            return out, face
+    out[rest], face[rest] = _kdtree_surface_distance(points[rest], v, f, within)
+    return out, face
+
+
+def _kdtree_surface_distance(points: np.ndarray, v: np.ndarray, f: np.ndarray,
+                             within: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``points_surface_distance`` by a KD-tree on the vertices (any point; the exact path for within=None)."""
+    face = np.full(len(points), -1, np.int64)
     used = np.unique(f)
     tri = v[f]
     edge = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max())

@@ -68,6 +68,26 @@ def test_surface_distance_with_tolerance_and_exact():
     assert tol[0] == pytest.approx(0.5) and tol[1] > 0.6 and tol[2] == pytest.approx(np.hypot(0.4, 0.4))
 
 
+def test_box_prefilter_matches_the_kdtree_path():
+    # Within the tolerance, the face-box prefilter must give the KD-tree's floats and faces exactly
+    # (the containment verdicts and the distances in their details must not move).
+    from rigbench.curation.mesh import _kdtree_surface_distance
+
+    rng = np.random.default_rng(7)
+    for trial in range(30):
+        nv = int(rng.integers(4, 300))
+        v = rng.normal(size=(nv, 3))
+        f = rng.integers(0, nv, (int(rng.integers(1, 500)), 3))
+        f[:5, 2] = f[:5, 1]  # degenerate triangles too
+        pts = np.concatenate([v[rng.integers(0, nv, 5)], rng.normal(size=(15, 3)) * 1.5])
+        within = float(rng.choice([0.05, 0.3, 1.0]))
+        got = points_surface_distance(pts, v, f, within=within)
+        want = _kdtree_surface_distance(pts, v, f, within)
+        assert (want[0] <= within).any() and (want[0] > within).any()
+        # Points beyond the tolerance go to the KD-tree path themselves: the lower bounds match too.
+        assert got[0].tobytes() == want[0].tobytes() and np.array_equal(got[1], want[1]), trial
+
+
 def test_vertex_areas_sum_to_surface_area():
     v, f = box((0, 0, 0), (1, 2, 3))
     assert vertex_areas(v, f).sum() == pytest.approx(2 * (2 + 3 + 6))
