@@ -61,9 +61,17 @@ def _surface_moments(v: np.ndarray, f: np.ndarray, terms: TriangleTerms | None =
     total = area.sum()
     if total <= 0:
         return np.zeros(3), np.zeros(3)
-    mean = (area[:, None] * (a + b + c) / 3.0).sum(axis=0) / total
-    # E[x^2] over a triangle = (a^2 + b^2 + c^2 + ab + bc + ca) / 6, per axis.
-    second = (area[:, None] * (a * a + b * b + c * c + a * b + b * c + c * a) / 6.0).sum(axis=0) / total
+    # Per axis, on 1-D columns (broadcasting area over (F, 3) runs a 3-long inner loop per face):
+    # the same products in the same order as the (F, 3) form, and an (F, 3) array's axis-0 sum adds
+    # its rows one after another, which is what the last entry of a cumulative sum holds.
+    mean, second = np.empty(3), np.empty(3)
+    for k in range(3):
+        x, y, z = a[:, k], b[:, k], c[:, k]
+        mean[k] = np.cumsum(area * (x + y + z) / 3.0)[-1]
+        # E[x^2] over a triangle = (a^2 + b^2 + c^2 + ab + bc + ca) / 6, per axis.
+        second[k] = np.cumsum(area * (x * x + y * y + z * z + x * y + y * z + z * x) / 6.0)[-1]
+    mean /= total
+    second /= total
     return mean, np.sqrt(np.maximum(second - mean * mean, 0.0))
 
 
@@ -92,7 +100,9 @@ def descriptor(asset: RiggedAsset, normalized: RiggedAsset | None = None, *,
     mean_j, std_j = j.mean(axis=0), j.std(axis=0)
     f = asset.faces.astype(np.int64)
     mean_s, std_s = _surface_moments(v, f, terms)
-    extent = np.ptp(v, axis=0) if len(v) else np.ptp(j, axis=0)
+    w = v if len(v) else j
+    # max - min per column: np.ptp's floats, without its ~6x slower axis-0 reduction.
+    extent = np.array([w[:, k].max() - w[:, k].min() for k in range(3)]) if len(w) else np.ptp(w, axis=0)
     bone = float(np.linalg.norm(j[1:] - j[parents[1:]], axis=1).sum()) if n > 1 else 0.0
     length_q = int(np.floor(np.log(bone) / _LOG_STEP + 0.5)) if bone > 0 else -(10**6)
     q = _canonical_quantized(np.stack([mean_j, std_j, mean_s, std_s, extent]))
@@ -110,18 +120,13 @@ def _canonical_quantized(pos: np.ndarray) -> np.ndarray:
     quantises; lexicographic order picks one, so a quarter turn about Y or a
     mirror of the same asset lands on the same vector.
     """
-    best: tuple[int, ...] | None = None
-    for swap in (False, True):
-        p = pos[:, [2, 1, 0]] if swap else pos
-        for sx in (1.0, -1.0):
-            for sz in (1.0, -1.0):
-                v = p.copy()
-                v[_SIGNED_ROWS, 0] *= sx
-                v[_SIGNED_ROWS, 2] *= sz
-                q = tuple(np.floor(v.reshape(-1) / _STEP + 0.5).astype(np.int64).tolist())
-                if best is None or q < best:
-                    best = q
-    return np.asarray(best, np.int64)
+    # All 8 variants at once: (swap, sx, sz) in the order of the loops they replace (ties keep the first).
+    variants = np.stack([pos, pos[:, [2, 1, 0]]]).repeat(4, axis=0)  # (8, 5, 3)
+    signs = np.array([[sx, sz] for _ in range(2) for sx in (1.0, -1.0) for sz in (1.0, -1.0)])
+    variants[:, _SIGNED_ROWS, 0] *= signs[:, 0:1]
+    variants[:, _SIGNED_ROWS, 2] *= signs[:, 1:2]
+    q = np.floor(variants.reshape(8, -1) / _STEP + 0.5).astype(np.int64).tolist()
+    return np.asarray(min(q), np.int64)
 
 
 def _depth(parents: np.ndarray) -> int:

@@ -147,3 +147,39 @@ def test_glb_and_usdz_of_the_same_character_share_a_group(corpus, name):
            for p in (f"khronos/{name}.glb", f"usd-wg/{name}.usdz")]
     assert fps[0] == fps[1]
     assert group_ids(fps)[0] == group_ids(fps)[1]
+
+
+def _moments_reference(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (F, 3) form of the surface moments that fp2 fingerprints were first computed with."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    total = area.sum()
+    if total <= 0:
+        return np.zeros(3), np.zeros(3)
+    mean = (area[:, None] * (a + b + c) / 3.0).sum(axis=0) / total
+    second = (area[:, None] * (a * a + b * b + c * c + a * b + b * c + c * a) / 6.0).sum(axis=0) / total
+    return mean, np.sqrt(np.maximum(second - mean * mean, 0.0))
+
+
+def test_surface_moments_and_canonical_form_keep_their_floats():
+    # Fingerprints name near-duplicate groups: the faster forms must give the same bits.
+    from rigbench.curation.dedup import _STEP, _canonical_quantized, _surface_moments
+
+    rng = np.random.default_rng(11)
+    for n_f in (1, 7, 5000, 70000):
+        v = rng.normal(size=(max(3, n_f // 2), 3))
+        f = rng.integers(0, len(v), (n_f, 3))
+        got, want = _surface_moments(v, f), _moments_reference(v, f)
+        assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes(), n_f
+    for _ in range(50):
+        pos = rng.normal(size=(5, 3)) * 0.3
+        best = None
+        for p in (pos, pos[:, [2, 1, 0]]):
+            for sx in (1.0, -1.0):
+                for sz in (1.0, -1.0):
+                    w = p.copy()
+                    w[[0, 2], 0] *= sx
+                    w[[0, 2], 2] *= sz
+                    q = tuple(np.floor(w.reshape(-1) / _STEP + 0.5).astype(np.int64).tolist())
+                    best = q if best is None or q < best else best
+        assert tuple(_canonical_quantized(pos).tolist()) == best
