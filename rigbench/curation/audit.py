@@ -13,7 +13,7 @@ normalized mesh and joints the dataset holds). Only a rejected result
 without a thumbnail (a cache written by an older rigbench) is re-read from
 ``raw`` with the loader the run used. Files that do not load get no
 picture (the report says why). Rendering: ``curation.render``'s raster
-backend (PIL, a few ms a picture, the same bytes on every machine).
+backend (numpy scanlines and PIL, about a millisecond a picture, the same bytes on every machine).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from ..errors import RigbenchError
 
 __all__ = ["Audit", "blamed_joints", "build_audit", "contact_sheet", "thumbnail"]
 
-_MAX_FACES = 1500  # thumbnails: a face subsample is enough to see the shape
-# Not pyvista nor matplotlib: the same PNG bytes on every machine (no GL stack, no probe), ~5 ms a picture
+_MAX_FACES = 1000  # thumbnails: a face subsample is enough to see the shape
+# Not pyvista nor matplotlib: the same PNG bytes on every machine (no GL stack, no probe), ~1.5 ms a picture
 # against ~300 ms for a matplotlib 3D axes (and ~0.6 s to import it).
 _BACKEND = "raster"
 _SIZE = 240  # rejected thumbnails; accepted tiles are 3/4 of it

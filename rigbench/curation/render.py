@@ -10,10 +10,12 @@ VTK's EGL (or OSMesa) window, which the pip ``vtk`` wheel selects when
 ``VTK_DEFAULT_OPENGL_WINDOW`` says so. A broken GL stack can crash the
 process rather than raise, so ``renderer()`` first draws a sphere in a child
 process and falls back to matplotlib's 3D axes when that fails or pyvista is
-not installed. The "raster" backend (``raster_asset``) draws flat with PIL
-in a few milliseconds (no 3D toolkit, the same bytes everywhere): the
-curation report's thumbnails, drawn in the curation workers. Inputs are normalized-frame arrays: vertices (V, 3), faces
-(F, 3), joints (J, 3), parents (J,) with -1 for the root.
+not installed. The "raster" backend (``raster_asset``) draws flat, the
+mesh by numpy scanlines and the skeleton with PIL, into a palette PNG in
+about a millisecond (no 3D toolkit, the same bytes everywhere): the
+curation report's thumbnails, drawn in the curation workers. Inputs are
+normalized-frame arrays: vertices (V, 3), faces (F, 3), joints (J, 3),
+parents (J,) with -1 for the root.
 """
 
 from __future__ import annotations
@@ -150,53 +152,119 @@ _VIEW = (np.array([[1, 0, 0], [0, np.cos(_EL), -np.sin(_EL)], [0, np.sin(_EL), n
 
 def raster_asset(vertices, faces, skeletons, *, marks=None, title: str = "", size: int = 240,
                  mesh_alpha: float = 0.2) -> bytes:
-    """PNG bytes of ``raster_image``."""
+    """PNG bytes of ``raster_image`` (a palette PNG: a third of the bytes to compress of an RGB one)."""
     buf = io.BytesIO()
     img = raster_image(vertices, faces, skeletons, marks=marks, title=title, size=size, mesh_alpha=mesh_alpha)
     img.save(buf, format="PNG", compress_level=1)  # level 1: a fifth larger than the default, faster
     return buf.getvalue()
 
 
+_LAYERS = 16  # mesh shades: how many overlapping translucent layers are told apart
+
+
+def _coverage(tri: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(height, width) int64: how many of the triangles ``tri`` (F, 3, 2) (pixel x, y) hold each pixel centre.
+
+    Pixel (x, y) is the point (x, y). By scanlines: each triangle covers
+    one span [left, right] of each pixel row it crosses (the extremes of
+    its edges' crossings of that row), added to a per-row difference array
+    whose running sums are the counts: the cost grows with the rows the
+    triangles span, not with their pixels. Zero-area triangles hold nothing.
+    """
+    xs = [tri[:, k, 0] for k in range(3)]
+    ys = [tri[:, k, 1] for k in range(3)]
+    area = (xs[1] - xs[0]) * (ys[2] - ys[0]) - (ys[1] - ys[0]) * (xs[2] - xs[0])
+    y0 = np.maximum(np.ceil(np.minimum(np.minimum(ys[0], ys[1]), ys[2])), 0).astype(np.int64)
+    y1 = np.minimum(np.floor(np.maximum(np.maximum(ys[0], ys[1]), ys[2])), height - 1).astype(np.int64)
+    rows = np.where(area != 0, np.maximum(y1 - y0 + 1, 0), 0)
+    t = np.repeat(np.arange(len(tri)), rows)
+    row = y0[t] + np.arange(len(t)) - np.repeat(np.cumsum(rows) - rows, rows)
+    yy = row.astype(np.float64)
+    left = np.full(len(t), np.inf)
+    right = np.full(len(t), -np.inf)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        px, py, qx, qy = xs[i][t], ys[i][t], xs[j][t], ys[j][t]
+        dy = qy - py
+        cross = (np.minimum(py, qy) <= yy) & (yy <= np.maximum(py, qy)) & (dy != 0)
+        x = px + (yy - py) * (qx - px) / np.where(dy != 0, dy, 1.0)
+        left = np.where(cross, np.minimum(left, x), left)
+        right = np.where(cross, np.maximum(right, x), right)
+    lo = np.maximum(np.ceil(left), 0)
+    hi = np.minimum(np.floor(right), width - 1)
+    ok = lo <= hi
+    stride = width + 1
+    at = row[ok] * stride
+    n = height * stride
+    diff = np.bincount(at + lo[ok].astype(np.int64), minlength=n) - np.bincount(at + hi[ok].astype(np.int64) + 1,
+                                                                                minlength=n)
+    return np.cumsum(diff.reshape(height, stride), axis=1)[:, :width]
+
+
+@functools.lru_cache(maxsize=64)
+def _text_mask(text: str) -> Any:
+    """An "L" mask (0 or 255) of ``text`` in PIL's default font, drawn once per distinct text."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default()
+    _, _, right, bottom = ImageDraw.Draw(Image.new("L", (1, 1))).textbbox((0, 0), text, font=font)
+    mask = Image.new("L", (max(right, 1), max(bottom, 1)), 0)
+    ImageDraw.Draw(mask).text((0, 0), text, fill=255, font=font)
+    return mask.point(lambda v: 255 if v >= 128 else 0)  # a palette picture has no half-inked pixels
+
+
 def raster_image(vertices, faces, skeletons, *, marks=None, title: str = "", size: int = 240,
                  mesh_alpha: float = 0.2) -> Any:
-    """A PIL RGB image drawn flat: translucent mesh, ``skeletons`` [(joints, parents, colour)], ``marks``.
+    """A PIL palette ("P") image drawn flat: translucent mesh, ``skeletons`` [(joints, parents, colour)], ``marks``.
 
     Orthographic, Y up; the normalized frame's unit cube fills about 80% of
-    the picture. Faces are drawn in the order given (translucent faces of
-    one colour composite the same in any order), marks last so they show.
+    the picture. The mesh is shaded by how many of its faces cover a pixel
+    (each a ``mesh_alpha`` layer of grey over white, as translucent faces
+    composite in any order; 15 layers and more look alike), rasterised in
+    numpy rather than one PIL polygon call per face; bones and joints are
+    drawn over it, marks last so they show.
     """
     from PIL import Image, ImageDraw
 
     cap = 14 if title else 0  # a line of text above the drawing
-    img = Image.new("RGB", (size, size + cap), "white")
-    draw = ImageDraw.Draw(img, "RGBA")
+    width, height = size, size + cap
     k = size * 0.8
 
     def px(points) -> np.ndarray:
         p = np.asarray(points, float).reshape(-1, 3) @ _VIEW.T
         return np.stack([size / 2 + k * p[:, 0], cap + size / 2 - k * p[:, 1]], axis=1)
 
+    # Palette: the mesh shades 0.._LAYERS-1 (0 is white), then black and each line colour.
+    grey = np.array(_rgb(_MESH_COLOR), float)
+    keep = (1.0 - mesh_alpha) ** np.arange(_LAYERS)
+    shades = np.rint(255.0 * keep[:, None] + grey * (1.0 - keep[:, None])).astype(np.uint8)
+    colors = [c for _, _, c in skeletons] + [MARK_COLOR]
+    extra = ["#000000", *dict.fromkeys(colors)]
+    index = {c: _LAYERS + i for i, c in enumerate(extra)}
+    palette = shades.reshape(-1).tolist() + [v for c in extra for v in _rgb(c)]
+
     v = np.asarray(vertices, float)
     if len(v) and len(faces):
-        # One flat [x0, y0, x1, y1, x2, y2] list per face: PIL takes it as it is.
-        tri = px(v)[np.asarray(faces, np.int64)].round(1).reshape(-1, 6).tolist()
-        fill = (*_rgb(_MESH_COLOR), round(255 * mesh_alpha))
-        polygon = draw.polygon
-        for t in tri:
-            polygon(t, fill=fill)
+        tri = px(v)[np.asarray(faces, np.int64)].round(1)
+        layers = np.minimum(_coverage(tri.reshape(-1, 3, 2), width, height), _LAYERS - 1).astype(np.uint8)
+    else:
+        layers = np.zeros((height, width), np.uint8)
+    img = Image.frombytes("P", (width, height), layers.tobytes())
+    img.putpalette(palette)
+    draw = ImageDraw.Draw(img)
     for joints, parents, color in skeletons:
         j = px(joints).round(1)
-        rgb = _rgb(color)
+        ink = index[color]
         for p, c in _bones(j, parents).tolist():
-            draw.line([tuple(j[p]), tuple(j[c])], fill=rgb, width=2)
+            draw.line([tuple(j[p]), tuple(j[c])], fill=ink, width=2)
         for x, y in j.tolist():
-            draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=rgb)
+            draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=ink)
     if marks is not None and len(marks):
-        rgb = _rgb(MARK_COLOR)
+        ink = index[MARK_COLOR]
         for x, y in px(marks).round(1).tolist():
-            draw.ellipse([x - 5, y - 5, x + 5, y + 5], fill=rgb)
+            draw.ellipse([x - 5, y - 5, x + 5, y + 5], fill=ink)
     if title:
-        draw.text((4, 1), title[: size // 6], fill="black")
+        mask = _text_mask(title[: size // 6])
+        img.paste(index["#000000"], (4, 1, 4 + mask.width, 1 + mask.height), mask)
     return img
 
 

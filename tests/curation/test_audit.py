@@ -108,3 +108,25 @@ def test_report_thumbnails_render_in_headless_chromium(audited, tmp_path):
     img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     assert img.shape[:2] == (4000, 1200)
     assert _magenta(img).sum() > 40  # the marked joints are on the page
+
+
+def test_scanline_coverage_counts_the_triangles_over_each_pixel():
+    from rigbench.curation.render import _coverage
+
+    # The right triangle (0, 0), (10, 0), (0, 10) holds the 66 pixels with x + y <= 10; twice when drawn twice;
+    # a zero-area one holds nothing.
+    tri = np.array([[[0, 0], [10, 0], [0, 10]], [[0, 10], [10, 0], [0, 0]], [[3, 3], [5, 5], [7, 7]]], float)
+    cov = _coverage(tri, 20, 15)
+    ys, xs = np.mgrid[:15, :20]
+    assert cov.shape == (15, 20) and np.array_equal(cov, 2 * (xs + ys <= 10))
+    # Random triangles against a point-in-triangle count (pixels on an edge may go either way).
+    rng = np.random.default_rng(2)
+    tri = rng.random((300, 3, 2)) * [60, 50] - 5
+    cov = _coverage(tri, 50, 40)
+    ys, xs = np.mgrid[:40, :50]
+    ref = np.zeros((40, 50), int)
+    for (ax, ay), (bx, by), (cx, cy) in tri:
+        e = [(bx - ax) * (ys - ay) - (by - ay) * (xs - ax), (cx - bx) * (ys - by) - (cy - by) * (xs - bx),
+             (ax - cx) * (ys - cy) - (ay - cy) * (xs - cx)]
+        ref += ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)) | ((e[0] <= 0) & (e[1] <= 0) & (e[2] <= 0))
+    assert np.abs(cov - ref).max() <= 1 and (cov == ref).mean() > 0.99
