@@ -79,13 +79,17 @@ def mesh_components(vertices: np.ndarray, faces: np.ndarray, tol: float) -> tupl
     used = np.zeros(n_v, bool)
     used[faces.reshape(-1)] = True
     raw = labels[weld]
-    # Renumber by first vertex so the numbering never depends on scipy internals.
+    # Renumber by first vertex so the numbering never depends on scipy internals (the first vertex
+    # of each label by an unbuffered minimum rather than a sort).
     idx = np.flatnonzero(used)
-    uniq, first = np.unique(raw[idx], return_index=True)
-    lut = np.full(int(raw.max()) + 1, -1, np.int64)
-    lut[uniq[np.argsort(first, kind="stable")]] = np.arange(len(uniq))
-    comp[idx] = lut[raw[idx]]
-    return comp, len(uniq)
+    r = raw[idx]
+    first = np.full(int(raw.max()) + 1, len(idx), np.int64)
+    np.minimum.at(first, r, np.arange(len(idx)))
+    present = np.flatnonzero(first < len(idx))
+    lut = np.full(len(first), -1, np.int64)
+    lut[present[np.argsort(first[present], kind="stable")]] = np.arange(len(present))
+    comp[idx] = lut[r]
+    return comp, len(present)
 
 
 def _edge_components(n: int, u: np.ndarray, v: np.ndarray, max_rounds: int = 64) -> np.ndarray:

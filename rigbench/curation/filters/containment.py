@@ -95,9 +95,16 @@ def leaf_components(
     c = comp[skin_vertex]
     keep = (c >= 0) & (skin_weight > 0) & (chain[skin_joint] >= 0)
     key = skin_joint[keep] * n_comp + c[keep]
-    uniq, inv = np.unique(key, return_inverse=True)
     w = skin_weight[keep] if vertex_area is None else skin_weight[keep] * vertex_area[skin_vertex[keep]]
-    mass = np.bincount(inv.reshape(-1), weights=w)
+    n_keys = len(chain) * n_comp
+    if n_keys <= max(4 * len(key), 1 << 16):
+        # A dense (joint, component) table instead of np.unique's sort: the same sorted keys, and
+        # bincount adds each key's weights in input order either way, so the same masses.
+        uniq = np.flatnonzero(np.bincount(key, minlength=n_keys))
+        mass = np.bincount(key, weights=w, minlength=n_keys)[uniq]
+    else:
+        uniq, inv = np.unique(key, return_inverse=True)
+        mass = np.bincount(inv.reshape(-1), weights=w)
     joint_of, comp_of = uniq // n_comp, uniq % n_comp
     # Best component per joint: sort by (joint, -mass, comp) and take the first.
     order = np.lexsort((comp_of, -mass, joint_of))
