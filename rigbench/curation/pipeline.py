@@ -16,7 +16,7 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -240,7 +240,9 @@ def _curate(raw: Path, out: Path, config: CurateConfig, progress: Progress | Non
             thumbs.add(r)
             stream.add(r)
         if tasks:
-            for result in executor.map(tasks, config.work, cache=cache):
+            # The workers draw rejected assets' thumbnails only for a report that shows some.
+            work = replace(config.work, thumbnails=config.audit and config.audit_rejected > 0)
+            for result in executor.map(tasks, work, cache=cache):
                 if result.status != "failed" and not cache.has(result.content_id):
                     cache.put(result)  # failures are not cached: the next run retries them
                 result.row = None

@@ -36,17 +36,23 @@ class WorkConfig:
     points: surface points (and normals) sampled per accepted asset
     loader: "module:function" replacing ``rigbench.load`` (a hook for tests
             and custom ingest); None for the built-in loaders
+    thumbnails: draw a rejected asset's report thumbnail in the worker (the
+            run turns it off when its report draws none); a picture decides
+            no verdict, so it is not part of the key
     """
 
     min_joints: int = 5
     points: int = 8192
     loader: str | None = None
+    thumbnails: bool = True
 
     def key(self) -> str:
         """Hex digest naming this configuration, for the results cache."""
         from ..version import __version__
 
-        blob = json.dumps({"work": asdict(self), "filters": repr(self.filter_config()),
+        work = asdict(self)
+        del work["thumbnails"]  # a cached verdict drawn or not is the same verdict (the report redraws a missing one)
+        blob = json.dumps({"work": work, "filters": repr(self.filter_config()),
                            "version": __version__, "cache": CACHE_FORMAT}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -161,7 +167,7 @@ def process_file(task: FileTask, config: WorkConfig) -> FileResult:
         if len(assets) > 1 and result.status == "accepted":
             result.status, result.reason = "rejected", "multiple_skeletons"
             result.detail, result.row = f"the file holds {len(assets)} separate rigged assets", None
-        if result.status == "rejected":
+        if result.status == "rejected" and config.thumbnails:
             # Drawn here, while the asset is loaded: the report never reads the file again.
             from .audit import thumbnail
 

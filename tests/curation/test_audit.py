@@ -130,3 +130,26 @@ def test_scanline_coverage_counts_the_triangles_over_each_pixel():
              (ax - cx) * (ys - cy) - (ay - cy) * (xs - cx)]
         ref += ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)) | ((e[0] <= 0) & (e[1] <= 0) & (e[2] <= 0))
     assert np.abs(cov - ref).max() <= 1 and (cov == ref).mean() > 0.99
+
+
+def test_workers_draw_no_thumbnail_for_a_report_without_one(tmp_path):
+    import hashlib
+
+    from rigbench.curation.work import FileTask, process_file
+
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    save(figure(leaf=(0.0, 1.3, 0.0)), raw / "outside.glb")
+    cid = hashlib.sha256((raw / "outside.glb").read_bytes()).hexdigest()
+    task = FileTask("outside.glb", str(raw / "outside.glb"), "glb", cid)
+    drawn = process_file(task, WorkConfig(points=256))
+    plain = process_file(task, WorkConfig(points=256, thumbnails=False))
+    assert drawn.reason == plain.reason == "terminal_outside_mesh"
+    assert drawn.thumbnail and drawn.marked == 1 and plain.thumbnail is None
+    assert WorkConfig(thumbnails=False).key() == WorkConfig().key()  # the same cached verdicts
+    # A run without the audit caches verdicts without pictures; a later audited run draws the missing one.
+    out = tmp_path / "out"
+    curate(raw, out, CurateConfig(work=WorkConfig(points=256), workers=1, audit=False))
+    assert not (out / "audit").exists()
+    curate(raw, out, CurateConfig(work=WorkConfig(points=256), workers=1))
+    assert "### outside.glb (terminal_outside_mesh, 1 joints marked)" in (out / "report.md").read_text()
