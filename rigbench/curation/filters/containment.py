@@ -16,7 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh import component_bboxes, mesh_components, points_surface_distance, vertex_areas
+from ..mesh import (
+    component_bboxes,
+    mesh_components,
+    point_triangle_distance,
+    points_surface_distance,
+    vertex_areas,
+)
 
 __all__ = ["LeafCheck", "chain_ids", "check_leaf_containment", "leaf_components"]
 
@@ -181,14 +187,54 @@ def check_leaf_containment(
     # from the grown box is farther than that from the surface: it fails
     # without a query, with ``outside`` as its (lower-bound) distance.
     dist = np.where(outside > distance, outside, 0.0)
-    # One distance query per distinct part set (a drifted skeleton has many
-    # leaves outside the same parts; each query builds a KD-tree).
-    groups: dict[tuple[int, ...], list[int]] = {}
-    for i in np.flatnonzero((outside > 0) & (outside <= distance)).tolist():
-        groups.setdefault(tuple(parts[i].tolist()), []).append(i)
-    for key, members in groups.items():
-        sel = faces[np.isin(face_comp, key)]
-        dist[members] = points_surface_distance(pts[members], vertices, sel, within=distance)[0]
+    query = np.flatnonzero((outside > 0) & (outside <= distance))
+    if len(query):
+        dist[query] = _part_distances(pts[query], [parts[i] for i in query.tolist()], vertices, faces, face_comp,
+                                      distance)
     ok = (outside == 0) | (dist <= distance)
     return LeafCheck(leaves, chosen, skinned, outside, dist, ok)
 
+
+
+def _part_distances(pts: np.ndarray, parts: list[np.ndarray], vertices: np.ndarray, faces: np.ndarray,
+                    face_comp: np.ndarray, within: float) -> np.ndarray:
+    """(Q,) distance from each point (Q, 3) to the surface of its parts: ``points_surface_distance``
+    with ``within`` on the faces of those components, for all points at once.
+
+    Each point's candidates are the faces of its parts whose box, grown by
+    ``within``, holds it (``points_surface_distance``'s own first step, the
+    same test on the same floats); every candidate distance is computed in
+    one call. A point whose nearest candidate is within the tolerance has
+    its distance (the nearest of all faces); the others, and points with no
+    candidate, take ``points_surface_distance`` itself, grouped by part set,
+    so every value is the one it returns.
+    """
+    order = np.argsort(face_comp, kind="stable")
+    sorted_comp = face_comp[order]
+    a, b, c = (np.take(vertices, faces[order, k], axis=0) for k in range(3))
+    pad = float(within) * (1 + 1e-6) + 1e-300
+    glo = [np.minimum(np.minimum(a[:, k], b[:, k]), c[:, k]) - pad for k in range(3)]
+    ghi = [np.maximum(np.maximum(a[:, k], b[:, k]), c[:, k]) + pad for k in range(3)]
+    starts = np.searchsorted(sorted_comp, np.arange(int(sorted_comp.max()) + 2) if len(sorted_comp) else [0])
+    owner, cands = [], []
+    for q, (p, key) in enumerate(zip(pts.tolist(), parts)):
+        for comp in key.tolist():
+            lo, hi = int(starts[comp]), int(starts[comp + 1])
+            box = (glo[0][lo:hi] <= p[0]) & (ghi[0][lo:hi] >= p[0]) & (glo[1][lo:hi] <= p[1])
+            box &= (ghi[1][lo:hi] >= p[1]) & (glo[2][lo:hi] <= p[2]) & (ghi[2][lo:hi] >= p[2])
+            hit = lo + np.flatnonzero(box)
+            if len(hit):
+                cands.append(hit)
+                owner.append(np.full(len(hit), q))
+    out = np.full(len(pts), np.inf)
+    if cands:
+        cand, who = np.concatenate(cands), np.concatenate(owner)
+        d = point_triangle_distance(pts[who], a[cand], b[cand], c[cand])
+        np.minimum.at(out, who, d)
+    missed: dict[tuple[int, ...], list[int]] = {}
+    for q in np.flatnonzero(~(out <= within)).tolist():
+        missed.setdefault(tuple(parts[q].tolist()), []).append(q)
+    for key, members in missed.items():  # beyond the tolerance: the exact lower bound the KD-tree path gives
+        sel = faces[np.isin(face_comp, key)]
+        out[members] = points_surface_distance(pts[members], vertices, sel, within=within)[0]
+    return out
