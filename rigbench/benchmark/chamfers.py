@@ -93,7 +93,9 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
             def coords(sel, h=h, u=u, along=along, owner=owner):  # as midpoint_nodes computes them
                 return h[owner[sel]] + u[owner[sel]] * along[sel, None]
 
-            d_nodes = nearest_distances((h, u, along, owner), coords, allowed, target, gap, rule)
+            per_bone = np.bincount(owner, minlength=len(h))  # node i of a bone at t = (i + 0.5) / count
+            nodes = (h, u, 0.5 / per_bone, 1.0 / per_bone, per_bone)
+            d_nodes = nearest_distances(nodes, coords, allowed, target, gap, rule)
             d_joints = joint_distances(q.joints, d_qt, target, rule)
         else:
             h, tl = h[: q.n_bones], q.segs.tails[: q.n_bones]
@@ -104,7 +106,7 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
                 lam = along[sel, None]
                 return tl[owner[sel]] * (1.0 - lam) + h[owner[sel]] * lam
 
-            nodes = (tl, h - tl, along, owner)
+            nodes = (tl, h - tl, np.zeros(q.n_bones), np.full(q.n_bones, 1.0 / n), np.full(q.n_bones, n))
             d_nodes = nearest_distances(nodes, coords, allowed[: q.n_bones], target, gap, rule, n)
             d_joints = np.empty(len(q.joints))
             child = np.zeros(len(q.joints), dtype=bool)

@@ -102,27 +102,6 @@ def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, 
     return lower <= upper[:, None]
 
 
-def _chunks(owner: np.ndarray, n_owners: int) -> tuple[np.ndarray, np.ndarray]:
-    """Point indices in (C, CHUNK) chunks of consecutive points of one owner, and the chunks' owners.
-
-    ``owner`` is sorted (points come bone by bone); padding repeats the
-    chunk's first point, so a chunk's largest index is its last point.
-    """
-    counts = np.bincount(owner, minlength=n_owners)
-    if not (counts % CHUNK).any():  # whole chunks (UniRig's 100 samples a bone): no padding
-        return np.arange(len(owner)).reshape(-1, CHUNK), np.repeat(np.arange(n_owners), counts // CHUNK)
-    n_chunks = -(-counts // CHUNK)
-    first_chunk = np.cumsum(n_chunks) - n_chunks
-    first_point = np.cumsum(counts) - counts
-    rank = np.arange(len(owner)) - first_point[owner]
-    idx = np.full((int(n_chunks.sum()), CHUNK), -1, dtype=np.int64)
-    idx[first_chunk[owner] + rank // CHUNK, rank % CHUNK] = np.arange(len(owner))
-    pad = idx < 0
-    if pad.any():
-        idx[pad] = np.broadcast_to(idx[:, :1], idx.shape)[pad]
-    return idx, np.repeat(np.arange(n_owners), n_chunks)
-
-
 def _point_segment(xs: tuple, segs: SegmentSet, b: np.ndarray) -> np.ndarray:
     """(P,) distances from points (3 arrays (P,), by axis) to segments b (P,), directly."""
     w = [x - c[b] for x, c in zip(xs, segs.heads_by_axis)]
@@ -154,7 +133,7 @@ def _squared_distances(xs: list, segs: SegmentSet, bones: np.ndarray, rule: str,
 
 
 def nearest_distances(
-    nodes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    nodes: tuple[np.ndarray, ...],
     coords,
     allowed: np.ndarray,
     target: SegmentSet,
@@ -164,98 +143,143 @@ def nearest_distances(
 ) -> np.ndarray:
     """(N,) distance from each of N nodes on the query bones to the nearest target bone under ``rule``.
 
-    ``nodes = (origin (Bq, 3), direction (Bq, 3), along (N,), owner (N,))``:
-    node i is ``origin[o] + along[i] direction[o]`` for o = owner[i], nodes
-    bone by bone (owner sorted) and in order along each bone, so a run of
-    them spans the stretch between its first and last. ``coords(sel)`` gives
-    the exact (len(sel), 3) coordinates of the nodes ``sel``. ``allowed``
-    (Bq, Bt) from ``candidates``; ``gap`` (Bt,) as there; ``n`` the samples
-    per bone of rule ``grid``. The bone-level candidates are narrowed again
-    for each chunk of nodes by the same bounds taken on the chunk's stretch.
+    ``nodes = (origin (Bq, 3), direction (Bq, 3), start (Bq,), step (Bq,),
+    count (Bq,))``: query bone o carries count[o] nodes, node j at
+    ``origin[o] + (start[o] + j step[o]) direction[o]`` (step >= 0); the N =
+    sum(count) results come bone by bone, in node order. ``coords(sel)``
+    gives the exact (len(sel), 3) coordinates of the nodes ``sel`` (indices
+    into the N). ``allowed`` (Bq, Bt) from ``candidates``; ``gap`` (Bt,) as
+    there; ``n`` the samples per bone of rule ``grid``. The bone-level
+    candidates are narrowed again for each chunk of ``CHUNK`` nodes by the
+    same bounds taken on the chunk's stretch.
 
     For node x = o + s v and bone b: w = x - h_b, m = w.u_b / |u_b|^2 = alpha +
-    beta s, and |w - mu u_b|^2 = |o - h_b|^2 + s (2 (o - h_b).v + s |v|^2) +
-    mu |u_b|^2 (mu - 2 m) for the rule's mu: a few products of per-pair
-    scalars, no coordinates. That expanded form errs by ~1e-17 absolute, so a
-    nearest distance below ``EXACT_BELOW`` is recomputed from ``coords``.
+    beta s and |w|^2 = q0 + s (q1 + s q2), five scalars of the (query bone,
+    bone) pair. With mu the rule's clamped (``segment``) or rounded and
+    clamped (``grid``) m, |w - mu u_b|^2 = R(s) + |u_b|^2 (mu - m)^2, where
+    R(s) = |w|^2 - |u_b|^2 m^2 (the squared distance to b's line) is a
+    quadratic in s. A chunk's nodes are s = s0 + j step, j = 0..CHUNK-1, so
+    m and R of all its nodes are two small matrix products of per-pair
+    coefficients. That expanded form errs by ~1e-16 absolute, so a nearest
+    squared distance below ``EXACT_BELOW``^2 is recomputed from ``coords``.
     """
-    origin, direction, along, owner = nodes
-    idx, chunk_owner = _chunks(owner, len(allowed))
+    origin, direction, start, step, count = nodes
+    k_len = CHUNK
     rows, cols = np.nonzero(allowed)
+    # the pairs' scalars, one row each: alpha, beta, r0, r1, r2, |u_b|^2, g_b
+    w0 = origin[rows] - target.heads[cols]
+    v, ub, inv, uu = direction[rows], target.u[cols], target.inv_uu[cols], target.uu[cols]
+    alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", v, ub) * inv
+    ua = uu * alpha
+    scal = np.stack([
+        alpha, beta, np.einsum("pk,pk->p", w0, w0) - ua * alpha, 2.0 * (np.einsum("pk,pk->p", w0, v) - ua * beta),
+        np.einsum("pk,pk->p", v, v) - uu * beta * beta, uu, gap[cols],
+    ])
     per_owner = np.bincount(rows, minlength=len(allowed))
     owner_first = np.cumsum(per_owner) - per_owner
-    ends = np.cumsum(per_owner[chunk_owner])
-    out = np.empty(len(along))
-    start = 0
-    while start < len(idx):  # blocks of whole chunks with at most PAIRS candidate pairs (memory)
-        limit = ends[start] - per_owner[chunk_owner[start]] + PAIRS
-        stop = max(start + 1, int(np.searchsorted(ends, limit, side="right")))
-        c_own = chunk_owner[start:stop]
-        counts = per_owner[c_own]
-        pair_chunk = np.repeat(np.arange(stop - start), counts)
-        first = np.cumsum(counts) - counts
-        bones = cols[owner_first[c_own][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]]
-        chunks = (origin[c_own], direction[c_own], along, idx[start:stop])
-        _block(out, chunks, coords, pair_chunk, bones, target, gap, rule, n)
-        start = stop
-    return out
+    # chunks: CHUNK consecutive nodes of one bone (the last of a bone may be shorter)
+    count = np.asarray(count, dtype=np.int64)
+    n_chunks = -(-count // k_len)
+    chunk_bone = np.repeat(np.arange(len(count)), n_chunks)
+    j0 = (np.arange(len(chunk_bone)) - np.repeat(np.cumsum(n_chunks) - n_chunks, n_chunks)) * k_len
+    length = np.minimum(count[chunk_bone] - j0, k_len)
+    d_s = step[chunk_bone]
+    s_lo = start[chunk_bone] + j0 * d_s
+    node_first = (np.cumsum(count) - count)[chunk_bone] + j0
+    v_len = np.sqrt(np.einsum("bk,bk->b", direction, direction))[chunk_bone]
+    buf = np.empty((len(chunk_bone), k_len))  # squared distances, chunk by chunk
+    ends = np.cumsum(per_owner[chunk_bone])
+    first_chunk = 0
+    while first_chunk < len(chunk_bone):  # blocks of whole chunks with at most PAIRS candidate pairs (memory)
+        limit = ends[first_chunk] - per_owner[chunk_bone[first_chunk]] + PAIRS
+        stop = max(first_chunk + 1, int(np.searchsorted(ends, limit, side="right")))
+        blk = slice(first_chunk, stop)
+        chunks = (chunk_bone[blk], s_lo[blk], d_s[blk], length[blk], node_first[blk], v_len[blk])
+        _block(buf[blk], chunks, (scal, cols, per_owner, owner_first), coords, target, rule, n)
+        first_chunk = stop
+    out = buf.reshape(-1) if (length == k_len).all() else buf[np.arange(k_len) < length[:, None]]
+    np.maximum(out, 0.0, out=out)
+    return np.sqrt(out, out=out)
 
 
-def _block(out, chunks, coords, pair_chunk, bones, target: SegmentSet, gap, rule: str, n: int) -> None:
-    """``nearest_distances`` for a block of chunks and their bone-level (chunk, bone) pairs, written into ``out``.
+def _block(buf, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) -> None:
+    """``nearest_distances`` for a block of chunks: their squared distances into ``buf`` (C, CHUNK).
 
-    ``chunks = (origin (C, 3), direction (C, 3), along, idx (C, K))``: each chunk's bone and its nodes.
+    ``chunks = (bone, s0, step, length, first node, |direction|)``, each (C,); ``pairs =
+    (scalars (7, P), target bone (P,), pairs per query bone, first pair per
+    query bone)``: the bone-level candidate pairs, grouped by query bone.
     """
-    origin, direction, along, idx = chunks
-    counts = np.bincount(pair_chunk, minlength=len(idx))
+    bone, s0, d_s, length, node_first, v_len = chunks
+    scal, cols, per_owner, owner_first = pairs
+    k_len = buf.shape[1]
+    counts = per_owner[bone]
+    pair_chunk = np.repeat(np.arange(len(bone)), counts)
     first = np.cumsum(counts) - counts
-    # the chunk's stretch of its bone (first to last node), its ends' distances to each candidate
-    o, v = origin.T, direction.T
-    s_lo, s_hi = along[idx[:, 0]], along[idx.max(axis=1)]
-    e0 = _point_segment([(ok + s_lo * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
-    e1 = _point_segment([(ok + s_hi * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
-    upper = np.minimum.reduceat(np.maximum(e0, e1) + gap[bones], first) + SLACK
-    stretch = np.abs(s_hi - s_lo) * np.sqrt(np.einsum("kc,kc->c", v, v))
-    keep = (e0 + e1 - stretch[pair_chunk]) * 0.5 <= upper[pair_chunk]
-    pair_chunk, bones = pair_chunk[keep], bones[keep]
-    counts = np.bincount(pair_chunk, minlength=len(idx))
-    first = np.cumsum(counts) - counts
-    # per-pair scalars of the expanded form
-    w0 = origin[pair_chunk] - target.heads[bones]
-    va, ub = direction[pair_chunk], target.u[bones]
-    inv = target.inv_uu[bones]
-    alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", va, ub) * inv
-    c0, c1, c2 = np.einsum("pk,pk->p", w0, w0), 2.0 * np.einsum("pk,pk->p", w0, va), np.einsum("pk,pk->p", va, va)
-    uu = target.uu[bones]
-    s = along[idx][pair_chunk]  # (P, K)
+    pidx = owner_first[bone][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]
+    if counts.max() > 1:
+        # the chunk's stretch s0 .. s1 of its bone: its ends' distances to each candidate, from the scalars
+        s1 = s0 + (length - 1) * d_s
+        alpha, beta, r0, r1, r2, uu, gap = np.take(scal, pidx, axis=1)
+        s = np.stack([s0[pair_chunk], s1[pair_chunk]])  # (2, P)
+        m = beta * s
+        m += alpha
+        e = np.clip(m, 0.0, 1.0)
+        e -= m
+        e *= e
+        e *= uu
+        e += (r2 * s + r1) * s + r0
+        np.sqrt(np.maximum(e, 0.0, out=e), out=e)
+        upper = np.minimum.reduceat(np.maximum(e[0], e[1]) + gap, first) + SLACK
+        stretch = (s1 - s0) * v_len
+        keep = (e[0] + e[1] - stretch[pair_chunk]) * 0.5 <= upper[pair_chunk]
+        pidx, pair_chunk = pidx[keep], pair_chunk[keep]
+        counts = np.bincount(pair_chunk, minlength=len(bone))
+        first = np.cumsum(counts) - counts
+    # layers: chunks sorted by their number of pairs, layer r holds the r-th pair of every chunk that has one,
+    # so that the minimum over a chunk's pairs is a few elementwise minima of contiguous slices
+    rank = np.arange(len(pidx)) - first[pair_chunk]
+    by_count = np.argsort(-counts, kind="stable")
+    pos = np.empty(len(bone), dtype=np.int64)
+    pos[by_count] = np.arange(len(bone))
+    per_layer = np.bincount(rank)
+    layer_first = np.cumsum(per_layer) - per_layer
+    src = np.empty(len(pidx), dtype=np.int64)
+    src[layer_first[rank] + pos[pair_chunk]] = np.arange(len(pidx))
+    lp, lc = pidx[src], pair_chunk[src]
+    alpha, beta, r0, r1, r2, uu, _ = np.take(scal, lp, axis=1)
+    # the pair's coefficients in the chunk's node number j: m = A + B j, R = R0 + R1 j + R2 j^2
+    sa, ds = s0[lc], d_s[lc]
+    a = beta * sa + alpha
+    b = beta * ds
     if rule == "grid":  # in units of 1 / n: k = clip(rint(n m), 1, n), mu = k / n
-        alpha, beta, uu = alpha * n, beta * n, uu / (n * n)
-    m = beta[:, None] * s
-    m += alpha[:, None]
-    mu = np.maximum(m, 0.0) if rule == "segment" else np.maximum(np.rint(m), 1.0)
+        a, b, uu = a * n, b * n, uu / (n * n)
+    coef = np.stack([(r2 * sa + r1) * sa + r0, (2.0 * r2 * sa + r1) * ds, r2 * ds * ds])
+    j = np.arange(k_len, dtype=np.float64)
+    m = np.stack([np.ones(k_len), j], axis=1) @ np.stack([a, b])  # (CHUNK, P)
+    mu = np.rint(m) if rule == "grid" else m.copy()
+    np.maximum(mu, 0.0 if rule == "segment" else 1.0, out=mu)
     np.minimum(mu, 1.0 if rule == "segment" else float(n), out=mu)
-    d2 = c2[:, None] * s
-    d2 += c1[:, None]
-    d2 *= s
-    d2 += c0[:, None]
-    m *= -2.0
-    m += mu
-    m *= mu
-    m *= uu[:, None]
-    d2 += m
-    best = np.minimum.reduceat(d2, first, axis=0)  # (C, K)
-    out[idx] = np.sqrt(np.maximum(best, 0.0))
-    near = best < EXACT_BELOW**2
+    mu -= m
+    mu *= mu
+    mu *= uu
+    d2 = np.stack([np.ones(k_len), j, j * j], axis=1) @ coef
+    d2 += mu
+    best = d2[:, : per_layer[0]]
+    for r in range(1, len(per_layer)):
+        lo, c = layer_first[r], per_layer[r]
+        np.minimum(best[:, :c], d2[:, lo : lo + c], out=best[:, :c])
+    buf[by_count] = best.T
+    near = buf < EXACT_BELOW**2
+    near &= np.arange(k_len) < length[:, None]
     if near.any():
-        # the winning pair of each near node, its distance from the exact coordinates
-        hit = np.flatnonzero(near.any(axis=1))
-        sub_first = np.cumsum(counts[hit]) - counts[hit]
-        pairs = np.arange(int(counts[hit].sum())) + np.repeat(first[hit] - sub_first, counts[hit])
-        winner = np.where(d2[pairs] <= best[pair_chunk[pairs]], pairs[:, None], -1)
-        winner = np.maximum.reduceat(winner, sub_first, axis=0)[near[hit]]
-        sel = idx[hit][near[hit]]
-        xs = list(coords(sel).T)
-        out[sel] = np.sqrt(_squared_distances([x[:, None] for x in xs], target, bones[winner], rule, n)[:, 0])
+        # every candidate of each near node, its distance from the exact coordinates
+        c, k = np.nonzero(near)
+        reps = counts[c]
+        run = np.cumsum(reps) - reps
+        which = np.repeat(first[c] - run, reps) + np.arange(int(reps.sum()))
+        x = np.repeat(coords(node_first[c] + k), reps, axis=0)
+        d2x = _squared_distances([col[:, None] for col in x.T], target, cols[pidx[which]], rule, n)[:, 0]
+        buf[c, k] = np.minimum.reduceat(d2x, run)
 
 
 def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet, rule: str, n: int = 0) -> np.ndarray:
