@@ -46,7 +46,7 @@ def _unirig_samples(joints, pairs) -> np.ndarray:
 
 
 class _Side:
-    """One skeleton as query and as target: its segments (bones, then one per joint on no bone) and their ends."""
+    """One skeleton as query and as target: its segments (bones, then one per joint on no bone) by joint index."""
 
     def __init__(self, joints: np.ndarray, pairs: np.ndarray):
         self.joints, self.n_bones = joints, len(pairs)
@@ -55,14 +55,6 @@ class _Side:
         single = np.flatnonzero(~has_bone)
         self.head_joint = np.concatenate([pairs[:, 0], single])
         self.tail_joint = np.concatenate([pairs[:, 1], single])
-        self.segs = SegmentSet(joints[self.head_joint], joints[self.tail_joint])
-        # the segment each joint lies on (any one of them will do)
-        self.joint_owner = np.empty(len(joints), dtype=np.int64)
-        self.joint_owner[self.head_joint] = np.arange(len(self.head_joint))
-        self.joint_owner[self.tail_joint] = np.arange(len(self.tail_joint))
-
-    def bones_only(self) -> SegmentSet:
-        return SegmentSet(self.segs.heads[: self.n_bones], self.segs.tails[: self.n_bones])
 
 
 def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray, ...]:
@@ -74,46 +66,74 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     bones, sampled as UniRig does, whose samples are then the nodes and hold
     the joints' values too (a bone's child is its first sample). The joints'
     distance matrices serve both the pruning bounds and the joints' values.
+    Both directions go through one ``nearest_distances`` call: the segments of
+    both sides are one target set (a's, then b's) and each side's candidate
+    pairs point into the other's part of it.
     """
-    d_ab = segment_distance_matrix(a.joints, b.segs)  # (Ja, Sb): every a joint to every b segment
-    d_ba = segment_distance_matrix(b.joints, a.segs)
-    out, weights = [], []
-    for q, t, d_qt, d_tq in ((a, b, d_ab, d_ba), (b, a, d_ba, d_ab)):
-        n_t = len(t.segs) if rule == "segment" else t.n_bones
-        target = t.segs if rule == "segment" else t.bones_only()
-        gap = np.zeros(n_t) if rule == "segment" else target.length / n
+    n_a = len(a.head_joint)
+    both = SegmentSet(np.concatenate([a.joints[a.head_joint], b.joints[b.head_joint]]),
+                      np.concatenate([a.joints[a.tail_joint], b.joints[b.tail_joint]]))
+    segs = (both[:n_a], both[n_a:])
+    d_ab = segment_distance_matrix(a.joints, segs[1])  # (Ja, Sb): every a joint to every b segment
+    d_ba = segment_distance_matrix(b.joints, segs[0])
+    gap_all = np.zeros(len(both)) if rule == "segment" else both.length / n
+    sides = ((a, b, d_ab, d_ba, 0, n_a), (b, a, d_ba, d_ab, n_a, 0))
+    rows, cols, nodes, weights, targets, ends = [], [], [], [], [], []
+    q_first = 0  # the first query bone of this side among the merged query bones
+    for q, t, d_qt, d_tq, q_off, t_off in sides:
+        n_t = len(t.head_joint) if rule == "segment" else t.n_bones
+        target = both[t_off : t_off + n_t]
+        gap = gap_all[t_off : t_off + n_t]
         e_qt = (d_qt[q.head_joint, :n_t], d_qt[q.tail_joint, :n_t])
         e_tq = (d_tq[t.head_joint[:n_t]], d_tq[t.tail_joint[:n_t]])
-        allowed = candidates(q.segs, target, e_qt, e_tq, gap)
-        h, u = q.segs.heads, q.segs.u
+        qs = both[q_off : q_off + len(q.head_joint)]
+        allowed = candidates(qs, target, e_qt, e_tq, gap)
         if rule == "segment":
-            along, w, owner = midpoint_params(h, q.segs.tails)
+            along, w, owner = midpoint_params(qs.heads, qs.tails)
             weights.append(w)
+            ends.append(along)
+            per_bone = np.bincount(owner, minlength=len(qs))  # node i of a bone at t = (i + 0.5) / count
+            nodes.append((qs.heads, qs.u, 0.5 / per_bone, 1.0 / per_bone, per_bone))
+        else:
+            allowed = allowed[: q.n_bones]
+            tl, h = qs.tails[: q.n_bones], qs.heads[: q.n_bones]
+            ends.append(h)
+            nodes.append((tl, h - tl, np.zeros(q.n_bones), np.full(q.n_bones, 1.0 / n), np.full(q.n_bones, n)))
+        r, c = np.nonzero(allowed)
+        rows.append(r + q_first)
+        cols.append(c + t_off)
+        q_first += len(allowed)
+        targets.append((target, d_qt[:, :n_t]))
+    merged = tuple(np.concatenate([x, y]) for x, y in zip(*nodes))
+    origin, direction, _, _, count = merged
+    owner = np.repeat(np.arange(len(count)), count)
+    node_first = np.cumsum(count) - count
+    if rule == "segment":
+        along = np.concatenate(ends)
 
-            def coords(sel, h=h, u=u, along=along, owner=owner):  # as midpoint_nodes computes them
-                return h[owner[sel]] + u[owner[sel]] * along[sel, None]
+        def coords(sel):  # as midpoint_nodes computes them
+            return origin[owner[sel]] + direction[owner[sel]] * along[sel, None]
+    else:
+        along = (np.arange(len(owner)) - node_first[owner]) / n  # UniRig's l = i / n
+        heads = np.concatenate(ends)
 
-            per_bone = np.bincount(owner, minlength=len(h))  # node i of a bone at t = (i + 0.5) / count
-            nodes = (h, u, 0.5 / per_bone, 1.0 / per_bone, per_bone)
-            d_nodes = nearest_distances(nodes, coords, allowed, target, gap, rule)
+        def coords(sel):  # as sample_segments_unirig computes them: c (1 - l) + p l
+            lam = along[sel, None]
+            return origin[owner[sel]] * (1.0 - lam) + heads[owner[sel]] * lam
+
+    d_all = nearest_distances(merged, coords, (np.concatenate(rows), np.concatenate(cols)), both, gap_all, rule, n)
+    split = int(count[: len(nodes[0][4])].sum())
+    out = []
+    for (q, *_), d_nodes, (target, d_qt) in zip(sides, (d_all[:split], d_all[split:]), targets):
+        if rule == "segment":
             d_joints = joint_distances(q.joints, d_qt, target, rule)
         else:
-            h, tl = h[: q.n_bones], q.segs.tails[: q.n_bones]
-            along = np.tile(np.arange(n, dtype=np.float64) / n, q.n_bones)  # UniRig's l = i / n
-            owner = np.repeat(np.arange(q.n_bones), n)
-
-            def coords(sel, h=h, tl=tl, along=along, owner=owner):  # as sample_segments_unirig computes them
-                lam = along[sel, None]
-                return tl[owner[sel]] * (1.0 - lam) + h[owner[sel]] * lam
-
-            nodes = (tl, h - tl, np.zeros(q.n_bones), np.full(q.n_bones, 1.0 / n), np.full(q.n_bones, n))
-            d_nodes = nearest_distances(nodes, coords, allowed[: q.n_bones], target, gap, rule, n)
             d_joints = np.empty(len(q.joints))
             child = np.zeros(len(q.joints), dtype=bool)
             child[q.tail_joint[: q.n_bones]] = True
             d_joints[q.tail_joint[: q.n_bones]] = d_nodes[np.arange(q.n_bones) * n]
             rest = np.flatnonzero(~child)
-            d_joints[rest] = joint_distances(q.joints[rest], d_qt[rest, :n_t], target, rule, n)
+            d_joints[rest] = joint_distances(q.joints[rest], d_qt[rest], target, rule, n)
         out += [d_joints, d_nodes]
     return (*out, *weights)
 

@@ -73,6 +73,13 @@ class SegmentSet:
     def __len__(self) -> int:
         return len(self.heads)
 
+    def __getitem__(self, part: slice) -> SegmentSet:
+        """The segments ``part`` (a slice), their arrays views of these."""
+        out = object.__new__(SegmentSet)
+        for name, value in self.__dict__.items():
+            out.__dict__[name] = value[:, part] if name.endswith("_by_axis") else value[part]
+        return out
+
 
 def segment_distance_matrix(points: np.ndarray, segs: SegmentSet) -> np.ndarray:
     """(N, B) distances from points (N, 3) to each segment, by the expanded form (~1e-8 absolute near 0).
@@ -135,7 +142,7 @@ def _squared_distances(xs: list, segs: SegmentSet, bones: np.ndarray, rule: str,
 def nearest_distances(
     nodes: tuple[np.ndarray, ...],
     coords,
-    allowed: np.ndarray,
+    pairs: tuple[np.ndarray, np.ndarray],
     target: SegmentSet,
     gap: np.ndarray,
     rule: str,
@@ -148,7 +155,8 @@ def nearest_distances(
     ``origin[o] + (start[o] + j step[o]) direction[o]`` (step >= 0); the N =
     sum(count) results come bone by bone, in node order. ``coords(sel)``
     gives the exact (len(sel), 3) coordinates of the nodes ``sel`` (indices
-    into the N). ``allowed`` (Bq, Bt) from ``candidates``; ``gap`` (Bt,) as
+    into the N). ``pairs = (rows, cols)``: the (query bone, target bone)
+    candidates (``np.nonzero`` of ``candidates``), sorted by query bone; ``gap`` (Bt,) as
     there; ``n`` the samples per bone of rule ``grid``. The bone-level
     candidates are narrowed again for each chunk of ``CHUNK`` nodes by the
     same bounds taken on the chunk's stretch.
@@ -165,7 +173,7 @@ def nearest_distances(
     """
     origin, direction, start, step, count = nodes
     k_len = CHUNK
-    rows, cols = np.nonzero(allowed)
+    rows, cols = pairs
     # the pairs' scalars, one row each: alpha, beta, r0, r1, r2, |u_b|^2, g_b
     w0 = origin[rows] - target.heads[cols]
     v, ub, inv, uu = direction[rows], target.u[cols], target.inv_uu[cols], target.uu[cols]
@@ -175,7 +183,7 @@ def nearest_distances(
         alpha, beta, np.einsum("pk,pk->p", w0, w0) - ua * alpha, 2.0 * (np.einsum("pk,pk->p", w0, v) - ua * beta),
         np.einsum("pk,pk->p", v, v) - uu * beta * beta, uu, gap[cols],
     ])
-    per_owner = np.bincount(rows, minlength=len(allowed))
+    per_owner = np.bincount(rows, minlength=len(origin))
     owner_first = np.cumsum(per_owner) - per_owner
     # chunks: CHUNK consecutive nodes of one bone (the last of a bone may be shorter)
     count = np.asarray(count, dtype=np.int64)
