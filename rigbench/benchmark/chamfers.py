@@ -71,8 +71,8 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     pairs point into the other's part of it.
     """
     n_a = len(a.head_joint)
-    both = SegmentSet(np.concatenate([a.joints[a.head_joint], b.joints[b.head_joint]]),
-                      np.concatenate([a.joints[a.tail_joint], b.joints[b.tail_joint]]))
+    both = SegmentSet(*(np.concatenate([np.take(s.joints, getattr(s, end), axis=0) for s in (a, b)])
+                        for end in ("head_joint", "tail_joint")))
     segs = (both[:n_a], both[n_a:])
     d_ab = segment_distance_matrix(a.joints, segs[1])  # (Ja, Sb): every a joint to every b segment
     d_ba = segment_distance_matrix(b.joints, segs[0])
@@ -84,8 +84,8 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
         n_t = len(t.head_joint) if rule == "segment" else t.n_bones
         target = both[t_off : t_off + n_t]
         gap = gap_all[t_off : t_off + n_t]
-        e_qt = (d_qt[q.head_joint, :n_t], d_qt[q.tail_joint, :n_t])
-        e_tq = (d_tq[t.head_joint[:n_t]], d_tq[t.tail_joint[:n_t]])
+        e_qt = (np.take(d_qt[:, :n_t], q.head_joint, axis=0), np.take(d_qt[:, :n_t], q.tail_joint, axis=0))
+        e_tq = (np.take(d_tq, t.head_joint[:n_t], axis=0), np.take(d_tq, t.tail_joint[:n_t], axis=0))
         qs = both[q_off : q_off + len(q.head_joint)]
         allowed = candidates(qs, target, e_qt, e_tq, gap)
         if rule == "segment":
@@ -112,14 +112,16 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
         along = np.concatenate(ends)
 
         def coords(sel):  # as midpoint_nodes computes them
-            return origin[owner[sel]] + direction[owner[sel]] * along[sel, None]
+            o = owner[sel]
+            return np.take(origin, o, axis=0) + np.take(direction, o, axis=0) * along[sel, None]
     else:
         along = (np.arange(len(owner)) - node_first[owner]) / n  # UniRig's l = i / n
         heads = np.concatenate(ends)
 
         def coords(sel):  # as sample_segments_unirig computes them: c (1 - l) + p l
             lam = along[sel, None]
-            return origin[owner[sel]] * (1.0 - lam) + heads[owner[sel]] * lam
+            o = owner[sel]
+            return np.take(origin, o, axis=0) * (1.0 - lam) + np.take(heads, o, axis=0) * lam
 
     d_all = nearest_distances(merged, coords, (np.concatenate(rows), np.concatenate(cols)), both, gap_all, rule, n)
     split = int(count[: len(nodes[0][4])].sum())

@@ -175,8 +175,10 @@ def nearest_distances(
     k_len = CHUNK
     rows, cols = pairs
     # the pairs' scalars, one row each: alpha, beta, r0, r1, r2, |u_b|^2, g_b
-    w0 = origin[rows] - target.heads[cols]
-    v, ub, inv, uu = direction[rows], target.u[cols], target.inv_uu[cols], target.uu[cols]
+    # (np.take: row gathers several times faster than fancy indexing)
+    w0 = np.take(origin, rows, axis=0) - np.take(target.heads, cols, axis=0)
+    v, ub = np.take(direction, rows, axis=0), np.take(target.u, cols, axis=0)
+    inv, uu = target.inv_uu[cols], target.uu[cols]
     alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", v, ub) * inv
     ua = uu * alpha
     scal = np.stack([
