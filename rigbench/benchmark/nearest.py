@@ -84,15 +84,27 @@ class SegmentSet:
 def segment_distance_matrix(points: np.ndarray, segs: SegmentSet) -> np.ndarray:
     """(N, B) distances from points (N, 3) to each segment, by the expanded form (~1e-8 absolute near 0).
 
-    |x - a - t u|^2 = |x|^2 - 2 x.a + |a|^2 - t (2 (x - a).u - t |u|^2) with
-    t = clip((x - a).u / |u|^2, 0, 1): two matrix products, no (N, B, 3) array.
+    |x - a - t u|^2 = |x - a|^2 - t (2 (x - a).u - t |u|^2) with
+    t = clip((x - a).u / |u|^2, 0, 1); |x - a|^2 = |x|^2 - 2 x.a + |a|^2 and
+    2 (x - a).u are each one matrix product of the points' and the segments'
+    coordinates augmented by those scalars: no (N, B, 3) array.
     """
     h, u = segs.heads, segs.u
-    xu = points @ u.T - np.einsum("bk,bk->b", h, u)  # (x - a).u
-    t = np.minimum(np.maximum(xu * segs.inv_uu, 0.0), 1.0)
-    d2 = np.einsum("nk,nk->n", points, points)[:, None] - 2.0 * (points @ h.T) + np.einsum("bk,bk->b", h, h)
-    d2 -= t * (2.0 * xu - t * segs.uu)
-    return np.sqrt(np.maximum(d2, 0.0))
+    x = np.empty((len(points), 5))
+    x[:, :3], x[:, 3], x[:, 4] = points, np.einsum("nk,nk->n", points, points), 1.0
+    y = np.empty((5, len(h)))
+    y[:3], y[3], y[4] = -2.0 * h.T, 1.0, np.einsum("bk,bk->b", h, h)
+    z = np.empty((4, len(h)))
+    z[:3], z[3] = 2.0 * u.T, -2.0 * np.einsum("bk,bk->b", h, u)
+    d2 = x @ y  # |x - a|^2
+    xu2 = x[:, [0, 1, 2, 4]] @ z  # 2 (x - a).u
+    t = xu2 * (0.5 * segs.inv_uu)
+    np.clip(t, 0.0, 1.0, out=t)
+    xu2 -= t * segs.uu
+    xu2 *= t
+    d2 -= xu2
+    np.maximum(d2, 0.0, out=d2)
+    return np.sqrt(d2, out=d2)
 
 
 def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, gap: np.ndarray) -> np.ndarray:
@@ -266,9 +278,11 @@ def _block(buf, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) ->
     coef = np.stack([(r2 * sa + r1) * sa + r0, (2.0 * r2 * sa + r1) * ds, r2 * ds * ds])
     j = np.arange(k_len, dtype=np.float64)
     m = np.stack([np.ones(k_len), j], axis=1) @ np.stack([a, b])  # (CHUNK, P)
-    mu = np.rint(m) if rule == "grid" else m.copy()
-    np.maximum(mu, 0.0 if rule == "segment" else 1.0, out=mu)
-    np.minimum(mu, 1.0 if rule == "segment" else float(n), out=mu)
+    if rule == "grid":
+        mu = np.rint(m)
+        np.clip(mu, 1.0, float(n), out=mu)
+    else:
+        mu = np.clip(m, 0.0, 1.0)
     mu -= m
     mu *= mu
     mu *= uu
