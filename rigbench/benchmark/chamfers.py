@@ -106,21 +106,20 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
         targets.append((target, d_qt[:, :n_t]))
     merged = tuple(np.concatenate([x, y]) for x, y in zip(*nodes))
     origin, direction, _, _, count = merged
-    owner = np.repeat(np.arange(len(count)), count)
-    node_first = np.cumsum(count) - count
-    if rule == "segment":
-        along = np.concatenate(ends)
+    node_first = np.cumsum(count) - count  # every bone has a node: increasing
+    ends = np.concatenate(ends)
 
-        def coords(sel):  # as midpoint_nodes computes them
-            o = owner[sel]
+    def owner(sel):
+        return np.searchsorted(node_first, sel, side="right") - 1
+
+    if rule == "segment":
+        def coords(sel, along=ends):  # as midpoint_nodes computes them
+            o = owner(sel)
             return np.take(origin, o, axis=0) + np.take(direction, o, axis=0) * along[sel, None]
     else:
-        along = (np.arange(len(owner)) - node_first[owner]) / n  # UniRig's l = i / n
-        heads = np.concatenate(ends)
-
-        def coords(sel):  # as sample_segments_unirig computes them: c (1 - l) + p l
-            lam = along[sel, None]
-            o = owner[sel]
+        def coords(sel, heads=ends):  # as sample_segments_unirig computes them: c (1 - l) + p l, l = i / n
+            o = owner(sel)
+            lam = ((sel - node_first[o]) / n)[:, None]
             return np.take(origin, o, axis=0) * (1.0 - lam) + np.take(heads, o, axis=0) * lam
 
     d_all = nearest_distances(merged, coords, (np.concatenate(rows), np.concatenate(cols)), both, gap_all, rule, n)
