@@ -198,76 +198,88 @@ def nearest_distances(
         np.einsum("pk,pk->p", v, v) - uu * beta * beta, uu, gap[cols],
     ])
     per_owner = np.bincount(rows, minlength=len(origin))
-    owner_first = np.cumsum(per_owner) - per_owner
+    pair_end = np.cumsum(per_owner)
     # chunks: CHUNK consecutive nodes of one bone (the last of a bone may be shorter)
     count = np.asarray(count, dtype=np.int64)
     n_chunks = -(-count // k_len)
+    chunk_end = np.cumsum(n_chunks)
     chunk_bone = np.repeat(np.arange(len(count)), n_chunks)
-    j0 = (np.arange(len(chunk_bone)) - np.repeat(np.cumsum(n_chunks) - n_chunks, n_chunks)) * k_len
+    j0 = (np.arange(chunk_end[-1]) - (chunk_end - n_chunks)[chunk_bone]) * k_len
     length = np.minimum(count[chunk_bone] - j0, k_len)
     d_s = step[chunk_bone]
     s_lo = start[chunk_bone] + j0 * d_s
     node_first = (np.cumsum(count) - count)[chunk_bone] + j0
-    v_len = np.sqrt(np.einsum("bk,bk->b", direction, direction))[chunk_bone]
+    v_len = np.sqrt(np.einsum("bk,bk->b", direction, direction))
     buf = np.empty((len(chunk_bone), k_len))  # squared distances, chunk by chunk
-    ends = np.cumsum(per_owner[chunk_bone])
-    first_chunk = 0
-    while first_chunk < len(chunk_bone):  # blocks of whole chunks with at most PAIRS candidate pairs (memory)
-        limit = ends[first_chunk] - per_owner[chunk_bone[first_chunk]] + PAIRS
-        stop = max(first_chunk + 1, int(np.searchsorted(ends, limit, side="right")))
-        blk = slice(first_chunk, stop)
-        chunks = (chunk_bone[blk], s_lo[blk], d_s[blk], length[blk], node_first[blk], v_len[blk])
-        _block(buf[blk], chunks, (scal, cols, per_owner, owner_first), coords, target, rule, n)
-        first_chunk = stop
+    b0 = 0
+    while b0 < len(count):  # blocks of whole bones, at most PAIRS (chunk boundary, pair) values (memory)
+        size = np.maximum.accumulate(n_chunks[b0:] + 1) * (pair_end[b0:] - (pair_end[b0] - per_owner[b0]))
+        b1 = b0 + max(1, int(np.searchsorted(size, PAIRS, side="right")))
+        p0, p1 = pair_end[b0] - per_owner[b0], pair_end[b1 - 1]
+        c0, c1 = chunk_end[b0] - n_chunks[b0], chunk_end[b1 - 1]
+        bones = (n_chunks[b0:b1], count[b0:b1], start[b0:b1], step[b0:b1], v_len[b0:b1])
+        chunks = (s_lo[c0:c1], d_s[c0:c1], length[c0:c1], node_first[c0:c1])
+        pairs = (scal[:, p0:p1], cols[p0:p1], rows[p0:p1] - b0, pair_end[b0:b1] - per_owner[b0:b1] - p0)
+        _block(buf[c0:c1], bones, chunks, pairs, coords, target, rule, n)
+        b0 = b1
     out = buf.reshape(-1) if (length == k_len).all() else buf[np.arange(k_len) < length[:, None]]
     np.maximum(out, 0.0, out=out)
     return np.sqrt(out, out=out)
 
 
-def _block(buf, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) -> None:
-    """``nearest_distances`` for a block of chunks: their squared distances into ``buf`` (C, CHUNK).
+def _block(buf, bones, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) -> None:
+    """``nearest_distances`` for a block of whole query bones: their chunks' squared distances into ``buf`` (C, CHUNK).
 
-    ``chunks = (bone, s0, step, length, first node, |direction|)``, each (C,); ``pairs =
-    (scalars (7, P), target bone (P,), pairs per query bone, first pair per
+    ``bones = (chunks, nodes, start, step, |direction|)``, each (Bb,);
+    ``chunks = (s0, step, length, first node)``, each (C,), bone by bone;
+    ``pairs = (scalars (7, P), target bone, query bone, first pair of each
     query bone)``: the bone-level candidate pairs, grouped by query bone.
     """
-    bone, s0, d_s, length, node_first, v_len = chunks
-    scal, cols, per_owner, owner_first = pairs
+    n_chunks, count, start, step, v_len = bones
+    s0, d_s, length, node_first = chunks
+    scal, cols, rows, owner_first = pairs
     k_len = buf.shape[1]
-    counts = per_owner[bone]
-    pair_chunk = np.repeat(np.arange(len(bone)), counts)
-    first = np.cumsum(counts) - counts
-    pidx = owner_first[bone][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]
-    if counts.max() > 1:
-        # the chunk's stretch s0 .. s1 of its bone: its ends' distances to each candidate, from the scalars
-        s1 = s0 + (length - 1) * d_s
-        alpha, beta, r0, r1, r2, uu, gap = np.take(scal, pidx, axis=1)
-        s = np.stack([s0[pair_chunk], s1[pair_chunk]])  # (2, P)
-        m = beta * s
-        m += alpha
-        e = np.clip(m, 0.0, 1.0)
-        e -= m
-        e *= e
-        e *= uu
-        e += (r2 * s + r1) * s + r0
-        np.sqrt(np.maximum(e, 0.0, out=e), out=e)
-        upper = np.minimum.reduceat(np.maximum(e[0], e[1]) + gap, first) + SLACK
-        stretch = (s1 - s0) * v_len
-        keep = (e[0] + e[1] - stretch[pair_chunk]) * 0.5 <= upper[pair_chunk]
-        pidx, pair_chunk = pidx[keep], pair_chunk[keep]
-        counts = np.bincount(pair_chunk, minlength=len(bone))
-        first = np.cumsum(counts) - counts
+    chunk_first = np.cumsum(n_chunks) - n_chunks
+    # chunk l of a bone spans its nodes l CHUNK .. (l + 1) CHUNK (the last node for its last chunk): those
+    # boundaries' distances to each candidate, (boundary, pair) arrays from the pair scalars
+    n_max = int(n_chunks.max())
+    s = start + np.minimum(np.arange(n_max + 1)[:, None] * k_len, count - 1) * step  # (n_max + 1, Bb)
+    alpha, beta, r0, r1, r2, uu, gap = scal
+    sp = np.take(s, rows, axis=1)
+    m = beta * sp
+    m += alpha
+    e = np.clip(m, 0.0, 1.0)
+    e -= m
+    e *= e
+    e *= uu
+    e += (r2 * sp + r1) * sp + r0
+    np.sqrt(np.maximum(e, 0.0, out=e), out=e)
+    lo, hi = e[:-1], e[1:]
+    top = np.maximum(lo, hi)
+    top += gap
+    upper = np.minimum.reduceat(top, owner_first, axis=1)  # (n_max, Bb); rows past a bone's chunks unused
+    upper += SLACK
+    upper *= 2.0
+    low = lo + hi
+    low -= np.take((s[1:] - s[:-1]) * v_len, rows, axis=1)
+    keep = low <= np.take(upper, rows, axis=1)  # the bounds, doubled
+    keep &= np.take(np.arange(n_max)[:, None] < n_chunks, rows, axis=1)
+    lk, pk = np.nonzero(keep)  # by chunk number, then pair: grouped by (chunk number, bone)
+    ck = chunk_first[rows[pk]] + lk
+    key = lk * len(n_chunks) + rows[pk]
+    group = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    rank = np.arange(len(key)) - np.repeat(group, np.diff(np.append(group, len(key))))
+    counts = np.bincount(ck, minlength=len(buf))  # >= 1: a chunk keeps the pair of its upper bound
     # layers: chunks sorted by their number of pairs, layer r holds the r-th pair of every chunk that has one,
     # so that the minimum over a chunk's pairs is a few elementwise minima of contiguous slices
-    rank = np.arange(len(pidx)) - first[pair_chunk]
     by_count = np.argsort(-counts, kind="stable")
-    pos = np.empty(len(bone), dtype=np.int64)
-    pos[by_count] = np.arange(len(bone))
+    pos = np.empty(len(counts), dtype=np.int64)
+    pos[by_count] = np.arange(len(counts))
     per_layer = np.bincount(rank)
     layer_first = np.cumsum(per_layer) - per_layer
-    src = np.empty(len(pidx), dtype=np.int64)
-    src[layer_first[rank] + pos[pair_chunk]] = np.arange(len(pidx))
-    lp, lc = pidx[src], pair_chunk[src]
+    src = np.empty(len(rank), dtype=np.int64)
+    src[layer_first[rank] + pos[ck]] = np.arange(len(rank))
+    lp, lc = pk[src], ck[src]
     alpha, beta, r0, r1, r2, uu, _ = np.take(scal, lp, axis=1)
     # the pair's coefficients in the chunk's node number j: m = A + B j, R = R0 + R1 j + R2 j^2
     sa, ds = s0[lc], d_s[lc]
@@ -292,17 +304,20 @@ def _block(buf, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) ->
     for r in range(1, len(per_layer)):
         lo, c = layer_first[r], per_layer[r]
         np.minimum(best[:, :c], d2[:, lo : lo + c], out=best[:, :c])
-    buf[by_count] = best.T
+    np.take(best.T, pos, axis=0, out=buf)
     near = buf < EXACT_BELOW**2
-    near &= np.arange(k_len) < length[:, None]
     if near.any():
+        near &= np.arange(k_len) < length[:, None]
         # every candidate of each near node, its distance from the exact coordinates
         c, k = np.nonzero(near)
+        if not len(c):
+            return
         reps = counts[c]
         run = np.cumsum(reps) - reps
-        which = np.repeat(first[c] - run, reps) + np.arange(int(reps.sum()))
+        r = np.arange(int(reps.sum())) - np.repeat(run, reps)
+        which = lp[layer_first[r] + np.repeat(pos[c], reps)]
         x = np.repeat(coords(node_first[c] + k), reps, axis=0)
-        d2x = _squared_distances([col[:, None] for col in x.T], target, cols[pidx[which]], rule, n)[:, 0]
+        d2x = _squared_distances([col[:, None] for col in x.T], target, cols[which], rule, n)[:, 0]
         buf[c, k] = np.minimum.reduceat(d2x, run)
 
 
