@@ -21,6 +21,7 @@ __all__ = [
     "UNIRIG_SAMPLES",
     "bone_pairs",
     "bone_segments",
+    "midpoint_counts",
     "midpoint_nodes",
     "midpoint_params",
     "min_dist_points_to_segments",
@@ -150,15 +151,24 @@ def midpoint_params(
     heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The nodes of ``sample_segments_midpoint`` as (S,) t, weights, owner: heads[owner] + (tails - heads)[owner] t."""
-    length = np.sqrt(np.sum((tails - heads) ** 2, axis=1))
-    counts = np.maximum(1, np.ceil(length / step)).astype(np.int64)
+    counts, weight = midpoint_counts(heads, tails, step)
     owner = np.repeat(np.arange(len(heads)), counts)
     first = np.cumsum(counts) - counts
     t = (np.arange(counts.sum()) - first[owner] + 0.5) / counts[owner]
-    weights = (length / counts)[owner]
-    if not weights.sum() > 0:
-        weights = np.ones(len(t))
-    return t, weights, owner
+    return t, weight[owner], owner
+
+
+def midpoint_counts(heads: np.ndarray, tails: np.ndarray, step: float = EXACT_STEP) -> tuple[np.ndarray, np.ndarray]:
+    """Per bone of ``sample_segments_midpoint``: (B,) its number of nodes n and (B,) each node's weight L / n.
+
+    Node i of a bone is at t = (i + 0.5) / n; every weight is 1 when the total length is 0.
+    """
+    length = np.sqrt(np.sum((tails - heads) ** 2, axis=1))
+    counts = np.maximum(1, np.ceil(length / step)).astype(np.int64)
+    weight = length / counts
+    if not (weight * counts).sum() > 0:
+        weight = np.ones(len(heads))
+    return counts, weight
 
 
 def min_dist_points_to_segments(

@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from .bones import (
     UNIRIG_SAMPLES,
-    midpoint_params,
+    midpoint_counts,
     sample_segments_rignet,
     sample_segments_unirig,
     segments_of_pairs,
@@ -78,7 +78,7 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     d_ba = segment_distance_matrix(b.joints, segs[0])
     gap_all = np.zeros(len(both)) if rule == "segment" else both.length / n
     sides = ((a, b, d_ab, d_ba, 0, n_a), (b, a, d_ba, d_ab, n_a, 0))
-    rows, cols, nodes, weights, targets, ends = [], [], [], [], [], []
+    rows, cols, nodes, weights, targets, heads = [], [], [], [], [], []
     q_first = 0  # the first query bone of this side among the merged query bones
     for q, t, d_qt, d_tq, q_off, t_off in sides:
         n_t = len(t.head_joint) if rule == "segment" else t.n_bones
@@ -89,15 +89,13 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
         qs = both[q_off : q_off + len(q.head_joint)]
         allowed = candidates(qs, target, e_qt, e_tq, gap)
         if rule == "segment":
-            along, w, owner = midpoint_params(qs.heads, qs.tails)
-            weights.append(w)
-            ends.append(along)
-            per_bone = np.bincount(owner, minlength=len(qs))  # node i of a bone at t = (i + 0.5) / count
+            per_bone, w = midpoint_counts(qs.heads, qs.tails)  # node i of a bone at t = (i + 0.5) / count
+            weights.append(np.repeat(w, per_bone))
             nodes.append((qs.heads, qs.u, 0.5 / per_bone, 1.0 / per_bone, per_bone))
         else:
             allowed = allowed[: q.n_bones]
             tl, h = qs.tails[: q.n_bones], qs.heads[: q.n_bones]
-            ends.append(h)
+            heads.append(h)
             nodes.append((tl, h - tl, np.zeros(q.n_bones), np.full(q.n_bones, 1.0 / n), np.full(q.n_bones, n)))
         r, c = np.nonzero(allowed)
         rows.append(r + q_first)
@@ -107,20 +105,22 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     merged = tuple(np.concatenate([x, y]) for x, y in zip(*nodes))
     origin, direction, _, _, count = merged
     node_first = np.cumsum(count) - count  # every bone has a node: increasing
-    ends = np.concatenate(ends)
 
     def owner(sel):
         return np.searchsorted(node_first, sel, side="right") - 1
 
     if rule == "segment":
-        def coords(sel, along=ends):  # as midpoint_nodes computes them
+        def coords(sel):  # as midpoint_nodes computes them, t = (i + 0.5) / count
             o = owner(sel)
-            return np.take(origin, o, axis=0) + np.take(direction, o, axis=0) * along[sel, None]
+            t = ((sel - node_first[o] + 0.5) / count[o])[:, None]
+            return np.take(origin, o, axis=0) + np.take(direction, o, axis=0) * t
     else:
-        def coords(sel, heads=ends):  # as sample_segments_unirig computes them: c (1 - l) + p l, l = i / n
+        parents = np.concatenate(heads)
+
+        def coords(sel):  # as sample_segments_unirig computes them: c (1 - l) + p l, l = i / n
             o = owner(sel)
             lam = ((sel - node_first[o]) / n)[:, None]
-            return np.take(origin, o, axis=0) * (1.0 - lam) + np.take(heads, o, axis=0) * lam
+            return np.take(origin, o, axis=0) * (1.0 - lam) + np.take(parents, o, axis=0) * lam
 
     d_all = nearest_distances(merged, coords, (np.concatenate(rows), np.concatenate(cols)), both, gap_all, rule, n)
     split = int(count[: len(nodes[0][4])].sum())

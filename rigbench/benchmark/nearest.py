@@ -50,9 +50,9 @@ CHUNK = 20
 # The bounds come from expanded-form distances (|x - h - m u|^2 expanded,
 # ~1e-15 absolute error); widening them by this keeps the pruning safe.
 SLACK = 1e-6
-# (chunk, bone) pairs handled at once: bounds the memory of a pathological
-# skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
-PAIRS = 16384
+# (chunk boundary, candidate pair) values handled at once: bounds the memory of
+# a pathological skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
+PAIRS = 1 << 16
 # Nearest distances below this are recomputed from coordinates (the expanded
 # form's ~1e-17 error in d^2 is then no longer below 1e-9 in d).
 EXACT_BELOW = 1e-4
