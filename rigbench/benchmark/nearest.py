@@ -29,11 +29,22 @@ when its lower bound ``LB(a, b)`` is at most a's upper bound ``U(a)``:
 
 The nearest bone of every point of a is among the bones tried, so ``d`` is
 the same minimum as over every bone. The same bounds are then taken again
-for each run of ``CHUNK`` consecutive nodes of a bone (its stretch of the
-bone in place of a), which leaves ~2.5 bones to try per node on noisy
-predictions. A node's squared distance to a bone comes from a few per-pair
-scalars (``nearest_distances``); below ``EXACT_BELOW`` it is recomputed from
-the coordinates, so the values equal a direct computation to ~1e-16.
+for each chunk of ``CHUNK`` consecutive nodes of a bone, on the stretch of
+the bone from the chunk's first node to the next chunk's first (the last
+node for a bone's last chunk), which leaves ~2.5 bones to try per node on
+noisy predictions. Everything past the bone level comes from five scalars of
+each (query bone, candidate) pair, the projection m(s) = alpha + beta s and
+the squared distance to b's line R(s), a quadratic, for the point at s along
+the query bone (``nearest_distances``): d_b^2 = R(s) + |u_b|^2 (mu - m)^2,
+mu the rule's clamped or rounded m. The chunk boundaries' distances to every
+candidate are one (boundary, pair) array of it; a chunk's nodes are s = s0 +
+j step, so its (node, pair) squared distances are two small matrix products
+of per-pair coefficients, and the minimum over a chunk's pairs is taken
+layer by layer (chunks sorted by their number of pairs). These expanded
+forms err by ~1e-16 absolute (hence ``SLACK`` in the bounds); a nearest
+distance below ``EXACT_BELOW`` is recomputed from the node's coordinates
+against every pair its chunk kept, so the values equal a direct computation
+to ~1e-16.
 """
 
 from __future__ import annotations
@@ -54,7 +65,7 @@ SLACK = 1e-6
 # a pathological skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
 PAIRS = 1 << 16
 # Nearest distances below this are recomputed from coordinates (the expanded
-# form's ~1e-17 error in d^2 is then no longer below 1e-9 in d).
+# form's ~1e-16 error in d^2 is then no longer below 1e-9 in d).
 EXACT_BELOW = 1e-4
 
 
@@ -168,17 +179,18 @@ def nearest_distances(
     sum(count) results come bone by bone, in node order. ``coords(sel)``
     gives the exact (len(sel), 3) coordinates of the nodes ``sel`` (indices
     into the N). ``pairs = (rows, cols)``: the (query bone, target bone)
-    candidates (``np.nonzero`` of ``candidates``), sorted by query bone; ``gap`` (Bt,) as
-    there; ``n`` the samples per bone of rule ``grid``. The bone-level
+    candidates (``np.nonzero`` of ``candidates``), sorted by query bone, at
+    least one per query bone; ``gap`` (Bt,) as there; ``n`` the samples per
+    bone of rule ``grid``. The bone-level
     candidates are narrowed again for each chunk of ``CHUNK`` nodes by the
     same bounds taken on the chunk's stretch.
 
     For node x = o + s v and bone b: w = x - h_b, m = w.u_b / |u_b|^2 = alpha +
-    beta s and |w|^2 = q0 + s (q1 + s q2), five scalars of the (query bone,
-    bone) pair. With mu the rule's clamped (``segment``) or rounded and
-    clamped (``grid``) m, |w - mu u_b|^2 = R(s) + |u_b|^2 (mu - m)^2, where
-    R(s) = |w|^2 - |u_b|^2 m^2 (the squared distance to b's line) is a
-    quadratic in s. A chunk's nodes are s = s0 + j step, j = 0..CHUNK-1, so
+    beta s and R(s) = |w|^2 - |u_b|^2 m^2 = r0 + s (r1 + s r2) (the squared
+    distance to b's line): five scalars of the (query bone, bone) pair. With
+    mu the rule's clamped (``segment``) or rounded and clamped (``grid``) m,
+    |w - mu u_b|^2 = R(s) + |u_b|^2 (mu - m)^2. A chunk's nodes are s = s0 +
+    j step, j = 0..CHUNK-1, so
     m and R of all its nodes are two small matrix products of per-pair
     coefficients. That expanded form errs by ~1e-16 absolute, so a nearest
     squared distance below ``EXACT_BELOW``^2 is recomputed from ``coords``.
