@@ -31,8 +31,9 @@ The nearest bone of every point of a is among the bones tried, so ``d`` is
 the same minimum as over every bone. The same bounds are then taken again
 for each chunk of ``CHUNK`` consecutive nodes of a bone, on the stretch of
 the bone from the chunk's first node to the next chunk's first (the last
-node for a bone's last chunk), which leaves ~2.5 bones to try per node on
-noisy predictions. Everything past the bone level comes from five scalars of
+node for a bone's last chunk), where d_b is also at least the distance to
+b's line at its nearest point of the stretch; this leaves ~2.1 bones to try
+per node on noisy predictions. Everything past the bone level comes from five scalars of
 each (query bone, candidate) pair, the projection m(s) = alpha + beta s and
 the squared distance to b's line R(s), a quadratic, for the point at s along
 the query bone (``nearest_distances``): d_b^2 = R(s) + |u_b|^2 (mu - m)^2,
@@ -274,6 +275,13 @@ def _block(buf, bones, chunks, pairs, coords, target: SegmentSet, rule: str, n: 
     upper *= 2.0
     low = lo + hi
     low -= np.take((s[1:] - s[:-1]) * v_len, rows, axis=1)
+    # d_b is at least the distance to b's line: sqrt(R) at R's minimum on the stretch (R is convex in s)
+    vertex = np.divide(-0.5 * r1, r2, out=np.zeros_like(r2), where=r2 > 0)
+    line = np.clip(vertex, sp[:-1], sp[1:])
+    line = (r2 * line + r1) * line + r0
+    np.sqrt(np.maximum(line, 0.0, out=line), out=line)
+    line *= 2.0
+    np.maximum(low, line, out=low)
     keep = low <= np.take(upper, rows, axis=1)  # the bounds, doubled
     keep &= np.take(np.arange(n_max)[:, None] < n_chunks, rows, axis=1)
     lk, pk = np.nonzero(keep)  # by chunk number, then pair: grouped by (chunk number, bone)
