@@ -19,7 +19,14 @@ from .bones import (
     sample_segments_unirig,
     segments_of_pairs,
 )
-from .nearest import SegmentSet, candidates, joint_distances, nearest_distances, segment_distance_matrix
+from .nearest import (
+    SegmentSet,
+    candidates,
+    joint_distances,
+    nearest_distances,
+    point_candidates,
+    segment_distance_matrix,
+)
 
 __all__ = ["CHAMFERS"]
 
@@ -66,8 +73,10 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     side (its joints on no bone as points) and queries the midpoint nodes,
     whose weights follow as two more values; rule ``grid`` targets only its
     bones, sampled as UniRig does, whose samples are then the nodes and hold
-    the joints' values too (a bone's child is its first sample). The joints'
-    distance matrices serve both the pruning bounds and the joints' values.
+    the joints' values too (a bone's child is its first sample; the joints
+    that are no sample, roots and lone joints, are one-node queries, their
+    candidates from ``point_candidates``). The joints' distance matrices serve
+    both the pruning bounds and the joints' values.
     Both directions go through one ``nearest_distances`` call: the segments of
     both sides are one target set (a's, then b's) and each side's candidate
     pairs point into the other's part of it.
@@ -94,15 +103,23 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
             per_bone, w = midpoint_counts(qs.heads, qs.tails)  # node i of a bone at t = (i + 0.5) / count
             weights.append(np.repeat(w, per_bone))
             nodes.append((qs.heads, qs.u, 0.5 / per_bone, 1.0 / per_bone, per_bone))
+            r, c = np.nonzero(allowed)
         else:
-            allowed = allowed[: q.n_bones]
-            tl, h = qs.tails[: q.n_bones], qs.heads[: q.n_bones]
-            heads.append(h)
-            nodes.append((tl, h - tl, np.zeros(q.n_bones), np.full(q.n_bones, 1.0 / n), np.full(q.n_bones, n)))
-        r, c = np.nonzero(allowed)
+            # UniRig's samples, then the joints that are no sample (roots, lone joints) as one-node queries
+            child = np.zeros(len(q.joints), dtype=bool)
+            child[q.tail_joint[: q.n_bones]] = True
+            rest = np.flatnonzero(~child)
+            r, c = np.nonzero(allowed[: q.n_bones])
+            rr, rc = point_candidates(d_qt[rest, :n_t], gap)
+            r, c = np.concatenate([r, rr + q.n_bones]), np.concatenate([c, rc])
+            tl, h, pts = qs.tails[: q.n_bones], qs.heads[: q.n_bones], np.take(q.joints, rest, axis=0)
+            heads += [h, pts]
+            k = q.n_bones + len(rest)
+            nodes.append((np.concatenate([tl, pts]), np.concatenate([h - tl, np.zeros_like(pts)]), np.zeros(k),
+                          np.full(k, 1.0 / n), np.concatenate([np.full(q.n_bones, n), np.ones(len(rest), np.int64)])))
         rows.append(r + q_first)
         cols.append(c + t_off)
-        q_first += len(allowed)
+        q_first += len(nodes[-1][0])
         targets.append((target, d_qt[:, :n_t]))
     merged = tuple(np.concatenate([x, y]) for x, y in zip(*nodes))
     origin, direction, _, _, count = merged
@@ -132,11 +149,9 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
             d_joints = joint_distances(q.joints, d_qt, target, rule)
         else:
             d_joints = np.empty(len(q.joints))
-            child = np.zeros(len(q.joints), dtype=bool)
-            child[q.tail_joint[: q.n_bones]] = True
-            d_joints[q.tail_joint[: q.n_bones]] = d_nodes[np.arange(q.n_bones) * n]
-            rest = np.flatnonzero(~child)
-            d_joints[rest] = joint_distances(q.joints[rest], d_qt[rest], target, rule, n)
+            d_joints[q.tail_joint[: q.n_bones]] = d_nodes[: q.n_bones * n : n]  # a bone's child: its first sample
+            d_joints[~np.isin(np.arange(len(q.joints)), q.tail_joint[: q.n_bones])] = d_nodes[q.n_bones * n :]
+            d_nodes = d_nodes[: q.n_bones * n]
         out += [d_joints, d_nodes]
     return (*out, *weights)
 

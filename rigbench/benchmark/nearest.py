@@ -52,7 +52,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RULES", "SegmentSet", "candidates", "joint_distances", "nearest_distances", "segment_distance_matrix"]
+__all__ = [
+    "RULES",
+    "SegmentSet",
+    "candidates",
+    "joint_distances",
+    "nearest_distances",
+    "point_candidates",
+    "segment_distance_matrix",
+]
 
 RULES = ("segment", "grid")
 # Query points are evaluated in chunks of this many points of one query bone:
@@ -131,6 +139,17 @@ def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, 
     upper = (np.maximum(e0, e1) + gap).min(axis=1) + SLACK
     lower = np.maximum((e0 + e1 - query.length[:, None]) * 0.5, ((f0 + f1 - target.length[:, None]) * 0.5).T)
     return lower <= upper[:, None]
+
+
+def point_candidates(d: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(point, bone) index pairs, by point: the bones that may hold the nearest sample of each of N points.
+
+    ``d`` (N, Bt): the points' distances to the segments; a bone's nearest
+    sample is at most ``gap`` (Bt,) farther than its segment, so a bone
+    farther than min_b (d + gap) is never nearest.
+    """
+    bound = (d + gap).min(axis=1) + 2.0 * SLACK
+    return np.nonzero(d <= bound[:, None])
 
 
 def _point_segment(xs: tuple, segs: SegmentSet, b: np.ndarray) -> np.ndarray:
