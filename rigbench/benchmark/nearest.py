@@ -29,18 +29,38 @@ when its lower bound ``LB(a, b)`` is at most a's upper bound ``U(a)``:
 
 The nearest bone of every point of a is among the bones tried, so ``d`` is
 the same minimum as over every bone. The same bounds are then taken again
-for each run of ``CHUNK`` consecutive nodes of a bone (its stretch of the
-bone in place of a), which leaves ~2.5 bones to try per node on noisy
-predictions. A node's squared distance to a bone comes from a few per-pair
-scalars (``nearest_distances``); below ``EXACT_BELOW`` it is recomputed from
-the coordinates, so the values equal a direct computation to ~1e-16.
+for each chunk of ``CHUNK`` consecutive nodes of a bone, on the stretch of
+the bone from the chunk's first node to the next chunk's first (the last
+node for a bone's last chunk), where d_b is also at least the distance to
+b's line at its nearest point of the stretch; this leaves ~2.1 bones to try
+per node on noisy predictions. Everything past the bone level comes from five scalars of
+each (query bone, candidate) pair, the projection m(s) = alpha + beta s and
+the squared distance to b's line R(s), a quadratic, for the point at s along
+the query bone (``nearest_distances``): d_b^2 = R(s) + |u_b|^2 (mu - m)^2,
+mu the rule's clamped or rounded m. The chunk boundaries' distances to every
+candidate are one (boundary, pair) array of it; a chunk's nodes are s = s0 +
+j step, so its (node, pair) squared distances are two small matrix products
+of per-pair coefficients, and the minimum over a chunk's pairs is taken
+layer by layer (chunks sorted by their number of pairs). These expanded
+forms err by ~1e-16 absolute (hence ``SLACK`` in the bounds); a nearest
+distance below ``EXACT_BELOW`` is recomputed from the node's coordinates
+against every pair its chunk kept, so the values equal a direct computation
+to ~1e-16.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RULES", "SegmentSet", "candidates", "joint_distances", "nearest_distances", "segment_distance_matrix"]
+__all__ = [
+    "RULES",
+    "SegmentSet",
+    "candidates",
+    "joint_distances",
+    "nearest_distances",
+    "point_candidates",
+    "segment_distance_matrix",
+]
 
 RULES = ("segment", "grid")
 # Query points are evaluated in chunks of this many points of one query bone:
@@ -50,11 +70,11 @@ CHUNK = 20
 # The bounds come from expanded-form distances (|x - h - m u|^2 expanded,
 # ~1e-15 absolute error); widening them by this keeps the pruning safe.
 SLACK = 1e-6
-# (chunk, bone) pairs handled at once: bounds the memory of a pathological
-# skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
-PAIRS = 16384
+# (chunk boundary, candidate pair) values handled at once: bounds the memory of
+# a pathological skeleton (every bone near every other) to ~PAIRS * CHUNK floats an array.
+PAIRS = 1 << 16
 # Nearest distances below this are recomputed from coordinates (the expanded
-# form's ~1e-17 error in d^2 is then no longer below 1e-9 in d).
+# form's ~1e-16 error in d^2 is then no longer below 1e-9 in d).
 EXACT_BELOW = 1e-4
 
 
@@ -73,19 +93,38 @@ class SegmentSet:
     def __len__(self) -> int:
         return len(self.heads)
 
+    def __getitem__(self, part: slice) -> SegmentSet:
+        """The segments ``part`` (a slice), their arrays views of these."""
+        out = object.__new__(SegmentSet)
+        for name, value in self.__dict__.items():
+            out.__dict__[name] = value[:, part] if name.endswith("_by_axis") else value[part]
+        return out
+
 
 def segment_distance_matrix(points: np.ndarray, segs: SegmentSet) -> np.ndarray:
     """(N, B) distances from points (N, 3) to each segment, by the expanded form (~1e-8 absolute near 0).
 
-    |x - a - t u|^2 = |x|^2 - 2 x.a + |a|^2 - t (2 (x - a).u - t |u|^2) with
-    t = clip((x - a).u / |u|^2, 0, 1): two matrix products, no (N, B, 3) array.
+    |x - a - t u|^2 = |x - a|^2 - t (2 (x - a).u - t |u|^2) with
+    t = clip((x - a).u / |u|^2, 0, 1); |x - a|^2 = |x|^2 - 2 x.a + |a|^2 and
+    2 (x - a).u are each one matrix product of the points' and the segments'
+    coordinates augmented by those scalars: no (N, B, 3) array.
     """
     h, u = segs.heads, segs.u
-    xu = points @ u.T - np.einsum("bk,bk->b", h, u)  # (x - a).u
-    t = np.minimum(np.maximum(xu * segs.inv_uu, 0.0), 1.0)
-    d2 = np.einsum("nk,nk->n", points, points)[:, None] - 2.0 * (points @ h.T) + np.einsum("bk,bk->b", h, h)
-    d2 -= t * (2.0 * xu - t * segs.uu)
-    return np.sqrt(np.maximum(d2, 0.0))
+    x = np.empty((len(points), 5))
+    x[:, :3], x[:, 3], x[:, 4] = points, np.einsum("nk,nk->n", points, points), 1.0
+    y = np.empty((5, len(h)))
+    y[:3], y[3], y[4] = -2.0 * h.T, 1.0, np.einsum("bk,bk->b", h, h)
+    z = np.empty((4, len(h)))
+    z[:3], z[3] = 2.0 * u.T, -2.0 * np.einsum("bk,bk->b", h, u)
+    d2 = x @ y  # |x - a|^2
+    xu2 = x[:, [0, 1, 2, 4]] @ z  # 2 (x - a).u
+    t = xu2 * (0.5 * segs.inv_uu)
+    np.clip(t, 0.0, 1.0, out=t)
+    xu2 -= t * segs.uu
+    xu2 *= t
+    d2 -= xu2
+    np.maximum(d2, 0.0, out=d2)
+    return np.sqrt(d2, out=d2)
 
 
 def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, gap: np.ndarray) -> np.ndarray:
@@ -102,25 +141,15 @@ def candidates(query: SegmentSet, target: SegmentSet, e_qt: tuple, e_tq: tuple, 
     return lower <= upper[:, None]
 
 
-def _chunks(owner: np.ndarray, n_owners: int) -> tuple[np.ndarray, np.ndarray]:
-    """Point indices in (C, CHUNK) chunks of consecutive points of one owner, and the chunks' owners.
+def point_candidates(d: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(point, bone) index pairs, by point: the bones that may hold the nearest sample of each of N points.
 
-    ``owner`` is sorted (points come bone by bone); padding repeats the
-    chunk's first point, so a chunk's largest index is its last point.
+    ``d`` (N, Bt): the points' distances to the segments; a bone's nearest
+    sample is at most ``gap`` (Bt,) farther than its segment, so a bone
+    farther than min_b (d + gap) is never nearest.
     """
-    counts = np.bincount(owner, minlength=n_owners)
-    if not (counts % CHUNK).any():  # whole chunks (UniRig's 100 samples a bone): no padding
-        return np.arange(len(owner)).reshape(-1, CHUNK), np.repeat(np.arange(n_owners), counts // CHUNK)
-    n_chunks = -(-counts // CHUNK)
-    first_chunk = np.cumsum(n_chunks) - n_chunks
-    first_point = np.cumsum(counts) - counts
-    rank = np.arange(len(owner)) - first_point[owner]
-    idx = np.full((int(n_chunks.sum()), CHUNK), -1, dtype=np.int64)
-    idx[first_chunk[owner] + rank // CHUNK, rank % CHUNK] = np.arange(len(owner))
-    pad = idx < 0
-    if pad.any():
-        idx[pad] = np.broadcast_to(idx[:, :1], idx.shape)[pad]
-    return idx, np.repeat(np.arange(n_owners), n_chunks)
+    bound = (d + gap).min(axis=1) + 2.0 * SLACK
+    return np.nonzero(d <= bound[:, None])
 
 
 def _point_segment(xs: tuple, segs: SegmentSet, b: np.ndarray) -> np.ndarray:
@@ -154,9 +183,9 @@ def _squared_distances(xs: list, segs: SegmentSet, bones: np.ndarray, rule: str,
 
 
 def nearest_distances(
-    nodes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    nodes: tuple[np.ndarray, ...],
     coords,
-    allowed: np.ndarray,
+    pairs: tuple[np.ndarray, np.ndarray],
     target: SegmentSet,
     gap: np.ndarray,
     rule: str,
@@ -164,98 +193,171 @@ def nearest_distances(
 ) -> np.ndarray:
     """(N,) distance from each of N nodes on the query bones to the nearest target bone under ``rule``.
 
-    ``nodes = (origin (Bq, 3), direction (Bq, 3), along (N,), owner (N,))``:
-    node i is ``origin[o] + along[i] direction[o]`` for o = owner[i], nodes
-    bone by bone (owner sorted) and in order along each bone, so a run of
-    them spans the stretch between its first and last. ``coords(sel)`` gives
-    the exact (len(sel), 3) coordinates of the nodes ``sel``. ``allowed``
-    (Bq, Bt) from ``candidates``; ``gap`` (Bt,) as there; ``n`` the samples
-    per bone of rule ``grid``. The bone-level candidates are narrowed again
-    for each chunk of nodes by the same bounds taken on the chunk's stretch.
+    ``nodes = (origin (Bq, 3), direction (Bq, 3), start (Bq,), step (Bq,),
+    count (Bq,))``: query bone o carries count[o] nodes, node j at
+    ``origin[o] + (start[o] + j step[o]) direction[o]`` (step >= 0); the N =
+    sum(count) results come bone by bone, in node order. ``coords(sel)``
+    gives the exact (len(sel), 3) coordinates of the nodes ``sel`` (indices
+    into the N). ``pairs = (rows, cols)``: the (query bone, target bone)
+    candidates (``np.nonzero`` of ``candidates``), sorted by query bone, at
+    least one per query bone; ``gap`` (Bt,) as there; ``n`` the samples per
+    bone of rule ``grid``. The bone-level
+    candidates are narrowed again for each chunk of ``CHUNK`` nodes by the
+    same bounds taken on the chunk's stretch.
 
     For node x = o + s v and bone b: w = x - h_b, m = w.u_b / |u_b|^2 = alpha +
-    beta s, and |w - mu u_b|^2 = |o - h_b|^2 + s (2 (o - h_b).v + s |v|^2) +
-    mu |u_b|^2 (mu - 2 m) for the rule's mu: a few products of per-pair
-    scalars, no coordinates. That expanded form errs by ~1e-17 absolute, so a
-    nearest distance below ``EXACT_BELOW`` is recomputed from ``coords``.
+    beta s and R(s) = |w|^2 - |u_b|^2 m^2 = r0 + s (r1 + s r2) (the squared
+    distance to b's line): five scalars of the (query bone, bone) pair. With
+    mu the rule's clamped (``segment``) or rounded and clamped (``grid``) m,
+    |w - mu u_b|^2 = R(s) + |u_b|^2 (mu - m)^2. A chunk's nodes are s = s0 +
+    j step, j = 0..CHUNK-1, so
+    m and R of all its nodes are two small matrix products of per-pair
+    coefficients. That expanded form errs by ~1e-16 absolute, so a nearest
+    squared distance below ``EXACT_BELOW``^2 is recomputed from ``coords``.
     """
-    origin, direction, along, owner = nodes
-    idx, chunk_owner = _chunks(owner, len(allowed))
-    rows, cols = np.nonzero(allowed)
-    per_owner = np.bincount(rows, minlength=len(allowed))
-    owner_first = np.cumsum(per_owner) - per_owner
-    ends = np.cumsum(per_owner[chunk_owner])
-    out = np.empty(len(along))
-    start = 0
-    while start < len(idx):  # blocks of whole chunks with at most PAIRS candidate pairs (memory)
-        limit = ends[start] - per_owner[chunk_owner[start]] + PAIRS
-        stop = max(start + 1, int(np.searchsorted(ends, limit, side="right")))
-        c_own = chunk_owner[start:stop]
-        counts = per_owner[c_own]
-        pair_chunk = np.repeat(np.arange(stop - start), counts)
-        first = np.cumsum(counts) - counts
-        bones = cols[owner_first[c_own][pair_chunk] + np.arange(len(pair_chunk)) - first[pair_chunk]]
-        chunks = (origin[c_own], direction[c_own], along, idx[start:stop])
-        _block(out, chunks, coords, pair_chunk, bones, target, gap, rule, n)
-        start = stop
-    return out
+    origin, direction, start, step, count = nodes
+    k_len = CHUNK
+    rows, cols = pairs
+    # the pairs' scalars, one row each: alpha, beta, r0, r1, r2, |u_b|^2, g_b
+    # (np.take: row gathers several times faster than fancy indexing)
+    w0 = np.take(origin, rows, axis=0) - np.take(target.heads, cols, axis=0)
+    v, ub = np.take(direction, rows, axis=0), np.take(target.u, cols, axis=0)
+    inv, uu = target.inv_uu[cols], target.uu[cols]
+    alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", v, ub) * inv
+    ua = uu * alpha
+    scal = np.stack([
+        alpha, beta, np.einsum("pk,pk->p", w0, w0) - ua * alpha, 2.0 * (np.einsum("pk,pk->p", w0, v) - ua * beta),
+        np.einsum("pk,pk->p", v, v) - uu * beta * beta, uu, gap[cols],
+    ])
+    per_owner = np.bincount(rows, minlength=len(origin))
+    pair_end = np.cumsum(per_owner)
+    # chunks: CHUNK consecutive nodes of one bone (the last of a bone may be shorter)
+    count = np.asarray(count, dtype=np.int64)
+    n_chunks = -(-count // k_len)
+    chunk_end = np.cumsum(n_chunks)
+    chunk_bone = np.repeat(np.arange(len(count)), n_chunks)
+    j0 = (np.arange(chunk_end[-1]) - (chunk_end - n_chunks)[chunk_bone]) * k_len
+    length = np.minimum(count[chunk_bone] - j0, k_len)
+    d_s = step[chunk_bone]
+    s_lo = start[chunk_bone] + j0 * d_s
+    node_first = (np.cumsum(count) - count)[chunk_bone] + j0
+    v_len = np.sqrt(np.einsum("bk,bk->b", direction, direction))
+    buf = np.empty((len(chunk_bone), k_len))  # squared distances, chunk by chunk
+    b0 = 0
+    while b0 < len(count):  # blocks of whole bones, at most PAIRS (chunk boundary, pair) values (memory)
+        size = np.maximum.accumulate(n_chunks[b0:] + 1) * (pair_end[b0:] - (pair_end[b0] - per_owner[b0]))
+        b1 = b0 + max(1, int(np.searchsorted(size, PAIRS, side="right")))
+        p0, p1 = pair_end[b0] - per_owner[b0], pair_end[b1 - 1]
+        c0, c1 = chunk_end[b0] - n_chunks[b0], chunk_end[b1 - 1]
+        bones = (n_chunks[b0:b1], count[b0:b1], start[b0:b1], step[b0:b1], v_len[b0:b1])
+        chunks = (s_lo[c0:c1], d_s[c0:c1], length[c0:c1], node_first[c0:c1])
+        pairs = (scal[:, p0:p1], cols[p0:p1], rows[p0:p1] - b0, pair_end[b0:b1] - per_owner[b0:b1] - p0)
+        _block(buf[c0:c1], bones, chunks, pairs, coords, target, rule, n)
+        b0 = b1
+    out = buf.reshape(-1) if (length == k_len).all() else buf[np.arange(k_len) < length[:, None]]
+    np.maximum(out, 0.0, out=out)
+    return np.sqrt(out, out=out)
 
 
-def _block(out, chunks, coords, pair_chunk, bones, target: SegmentSet, gap, rule: str, n: int) -> None:
-    """``nearest_distances`` for a block of chunks and their bone-level (chunk, bone) pairs, written into ``out``.
+def _block(buf, bones, chunks, pairs, coords, target: SegmentSet, rule: str, n: int) -> None:
+    """``nearest_distances`` for a block of whole query bones: their chunks' squared distances into ``buf`` (C, CHUNK).
 
-    ``chunks = (origin (C, 3), direction (C, 3), along, idx (C, K))``: each chunk's bone and its nodes.
+    ``bones = (chunks, nodes, start, step, |direction|)``, each (Bb,);
+    ``chunks = (s0, step, length, first node)``, each (C,), bone by bone;
+    ``pairs = (scalars (7, P), target bone, query bone, first pair of each
+    query bone)``: the bone-level candidate pairs, grouped by query bone.
     """
-    origin, direction, along, idx = chunks
-    counts = np.bincount(pair_chunk, minlength=len(idx))
-    first = np.cumsum(counts) - counts
-    # the chunk's stretch of its bone (first to last node), its ends' distances to each candidate
-    o, v = origin.T, direction.T
-    s_lo, s_hi = along[idx[:, 0]], along[idx.max(axis=1)]
-    e0 = _point_segment([(ok + s_lo * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
-    e1 = _point_segment([(ok + s_hi * vk)[pair_chunk] for ok, vk in zip(o, v)], target, bones)
-    upper = np.minimum.reduceat(np.maximum(e0, e1) + gap[bones], first) + SLACK
-    stretch = np.abs(s_hi - s_lo) * np.sqrt(np.einsum("kc,kc->c", v, v))
-    keep = (e0 + e1 - stretch[pair_chunk]) * 0.5 <= upper[pair_chunk]
-    pair_chunk, bones = pair_chunk[keep], bones[keep]
-    counts = np.bincount(pair_chunk, minlength=len(idx))
-    first = np.cumsum(counts) - counts
-    # per-pair scalars of the expanded form
-    w0 = origin[pair_chunk] - target.heads[bones]
-    va, ub = direction[pair_chunk], target.u[bones]
-    inv = target.inv_uu[bones]
-    alpha, beta = np.einsum("pk,pk->p", w0, ub) * inv, np.einsum("pk,pk->p", va, ub) * inv
-    c0, c1, c2 = np.einsum("pk,pk->p", w0, w0), 2.0 * np.einsum("pk,pk->p", w0, va), np.einsum("pk,pk->p", va, va)
-    uu = target.uu[bones]
-    s = along[idx][pair_chunk]  # (P, K)
+    n_chunks, count, start, step, v_len = bones
+    s0, d_s, length, node_first = chunks
+    scal, cols, rows, owner_first = pairs
+    k_len = buf.shape[1]
+    chunk_first = np.cumsum(n_chunks) - n_chunks
+    # chunk l of a bone spans its nodes l CHUNK .. (l + 1) CHUNK (the last node for its last chunk): those
+    # boundaries' distances to each candidate, (boundary, pair) arrays from the pair scalars
+    n_max = int(n_chunks.max())
+    s = start + np.minimum(np.arange(n_max + 1)[:, None] * k_len, count - 1) * step  # (n_max + 1, Bb)
+    alpha, beta, r0, r1, r2, uu, gap = scal
+    sp = np.take(s, rows, axis=1)
+    m = beta * sp
+    m += alpha
+    e = np.clip(m, 0.0, 1.0)
+    e -= m
+    e *= e
+    e *= uu
+    e += (r2 * sp + r1) * sp + r0
+    np.sqrt(np.maximum(e, 0.0, out=e), out=e)
+    lo, hi = e[:-1], e[1:]
+    top = np.maximum(lo, hi)
+    top += gap
+    upper = np.minimum.reduceat(top, owner_first, axis=1)  # (n_max, Bb); rows past a bone's chunks unused
+    upper += SLACK
+    upper *= 2.0
+    low = lo + hi
+    low -= np.take((s[1:] - s[:-1]) * v_len, rows, axis=1)
+    # d_b is at least the distance to b's line: sqrt(R) at R's minimum on the stretch (R is convex in s)
+    vertex = np.divide(-0.5 * r1, r2, out=np.zeros_like(r2), where=r2 > 0)
+    line = np.clip(vertex, sp[:-1], sp[1:])
+    line = (r2 * line + r1) * line + r0
+    np.sqrt(np.maximum(line, 0.0, out=line), out=line)
+    line *= 2.0
+    np.maximum(low, line, out=low)
+    keep = low <= np.take(upper, rows, axis=1)  # the bounds, doubled
+    keep &= np.take(np.arange(n_max)[:, None] < n_chunks, rows, axis=1)
+    lk, pk = np.nonzero(keep)  # by chunk number, then pair: grouped by (chunk number, bone)
+    ck = chunk_first[rows[pk]] + lk
+    key = lk * len(n_chunks) + rows[pk]
+    group = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    rank = np.arange(len(key)) - np.repeat(group, np.diff(np.append(group, len(key))))
+    counts = np.bincount(ck, minlength=len(buf))  # >= 1: a chunk keeps the pair of its upper bound
+    # layers: chunks sorted by their number of pairs, layer r holds the r-th pair of every chunk that has one,
+    # so that the minimum over a chunk's pairs is a few elementwise minima of contiguous slices
+    by_count = np.argsort(-counts, kind="stable")
+    pos = np.empty(len(counts), dtype=np.int64)
+    pos[by_count] = np.arange(len(counts))
+    per_layer = np.bincount(rank)
+    layer_first = np.cumsum(per_layer) - per_layer
+    src = np.empty(len(rank), dtype=np.int64)
+    src[layer_first[rank] + pos[ck]] = np.arange(len(rank))
+    lp, lc = pk[src], ck[src]
+    alpha, beta, r0, r1, r2, uu, _ = np.take(scal, lp, axis=1)
+    # the pair's coefficients in the chunk's node number j: m = A + B j, R = R0 + R1 j + R2 j^2
+    sa, ds = s0[lc], d_s[lc]
+    a = beta * sa + alpha
+    b = beta * ds
     if rule == "grid":  # in units of 1 / n: k = clip(rint(n m), 1, n), mu = k / n
-        alpha, beta, uu = alpha * n, beta * n, uu / (n * n)
-    m = beta[:, None] * s
-    m += alpha[:, None]
-    mu = np.maximum(m, 0.0) if rule == "segment" else np.maximum(np.rint(m), 1.0)
-    np.minimum(mu, 1.0 if rule == "segment" else float(n), out=mu)
-    d2 = c2[:, None] * s
-    d2 += c1[:, None]
-    d2 *= s
-    d2 += c0[:, None]
-    m *= -2.0
-    m += mu
-    m *= mu
-    m *= uu[:, None]
-    d2 += m
-    best = np.minimum.reduceat(d2, first, axis=0)  # (C, K)
-    out[idx] = np.sqrt(np.maximum(best, 0.0))
-    near = best < EXACT_BELOW**2
+        a, b, uu = a * n, b * n, uu / (n * n)
+    coef = np.stack([(r2 * sa + r1) * sa + r0, (2.0 * r2 * sa + r1) * ds, r2 * ds * ds])
+    j = np.arange(k_len, dtype=np.float64)
+    m = np.stack([np.ones(k_len), j], axis=1) @ np.stack([a, b])  # (CHUNK, P)
+    if rule == "grid":
+        mu = np.rint(m)
+        np.clip(mu, 1.0, float(n), out=mu)
+    else:
+        mu = np.clip(m, 0.0, 1.0)
+    mu -= m
+    mu *= mu
+    mu *= uu
+    d2 = np.stack([np.ones(k_len), j, j * j], axis=1) @ coef
+    d2 += mu
+    best = d2[:, : per_layer[0]]
+    for r in range(1, len(per_layer)):
+        lo, c = layer_first[r], per_layer[r]
+        np.minimum(best[:, :c], d2[:, lo : lo + c], out=best[:, :c])
+    np.take(best.T, pos, axis=0, out=buf)
+    near = buf < EXACT_BELOW**2
     if near.any():
-        # the winning pair of each near node, its distance from the exact coordinates
-        hit = np.flatnonzero(near.any(axis=1))
-        sub_first = np.cumsum(counts[hit]) - counts[hit]
-        pairs = np.arange(int(counts[hit].sum())) + np.repeat(first[hit] - sub_first, counts[hit])
-        winner = np.where(d2[pairs] <= best[pair_chunk[pairs]], pairs[:, None], -1)
-        winner = np.maximum.reduceat(winner, sub_first, axis=0)[near[hit]]
-        sel = idx[hit][near[hit]]
-        xs = list(coords(sel).T)
-        out[sel] = np.sqrt(_squared_distances([x[:, None] for x in xs], target, bones[winner], rule, n)[:, 0])
+        near &= np.arange(k_len) < length[:, None]
+        # every candidate of each near node, its distance from the exact coordinates
+        c, k = np.nonzero(near)
+        if not len(c):
+            return
+        reps = counts[c]
+        run = np.cumsum(reps) - reps
+        r = np.arange(int(reps.sum())) - np.repeat(run, reps)
+        which = lp[layer_first[r] + np.repeat(pos[c], reps)]
+        x = np.repeat(coords(node_first[c] + k), reps, axis=0)
+        d2x = _squared_distances([col[:, None] for col in x.T], target, cols[which], rule, n)[:, 0]
+        buf[c, k] = np.minimum.reduceat(d2x, run)
 
 
 def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet, rule: str, n: int = 0) -> np.ndarray:
