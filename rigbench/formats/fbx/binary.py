@@ -24,11 +24,13 @@ import gc
 import struct
 import zlib
 from collections.abc import Collection
+from functools import partial
 
 import numpy as np
 
 from ...errors import CorruptFileError
-from .nodes import FbxDocument, FbxNode, LazyArray, LazyFbxNode
+from .nodes import DeferredFbxNode, FbxDocument, FbxNode, LazyArray, LazyFbxNode
+from .sections import read_connections
 
 __all__ = ["MAGIC", "MAX_DEPTH", "is_binary_fbx", "parse_binary"]
 
@@ -54,6 +56,7 @@ _CONNECTION = struct.Struct("<BI2sBqBq").unpack_from
 _I16 = struct.Struct("<h").unpack_from
 _I32 = struct.Struct("<i").unpack_from
 _U32 = struct.Struct("<I").unpack_from
+_U64 = struct.Struct("<Q").unpack_from
 _I64 = struct.Struct("<q").unpack_from
 _F32 = struct.Struct("<f").unpack_from
 _F64 = struct.Struct("<d").unpack_from
@@ -75,8 +78,11 @@ def parse_binary(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) 
     connections (``C`` / 6.x ``Connect``) from or to a skipped record directly
     under ``Objects`` are left out too.
     ``lazy``: keep arrays compressed until their record's props are read
-    (a corrupt zlib stream then raises ``CorruptFileError`` at that read);
-    ``lazy=False`` decodes and checks every array now.
+    (a corrupt zlib stream then raises ``CorruptFileError`` at that read),
+    and parse the records inside each object under ``Objects`` on their
+    first read (``DeferredFbxNode``; the object's own header and extent are
+    checked now, a corrupt record inside raises at that read);
+    ``lazy=False`` decodes and checks everything now.
     Returns an ``FbxDocument`` whose root's children are the top-level
     records; ``version`` is ``FBXHeaderExtension/FBXVersion`` when present
     (3ds Max 7 writes 3000 in the header of its 5000 files), else the header's.
@@ -98,9 +104,6 @@ def parse_binary(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) 
     gc.disable()
     try:
         parser.records(_HEADER_LEN, len(data), 0, root.children, None)
-    except (struct.error, IndexError) as err:
-        # A length read past the end of the bytes: the record runs off the file.
-        raise CorruptFileError(None, f"truncated binary FBX record ({err})") from err
     finally:
         if gc_was_on:
             gc.enable()
@@ -144,6 +147,9 @@ class _Parser:
         self.head_len = 25 if wide else 13
         self.skip = skip
         self.lazy = lazy
+        self.first_field = _U64 if wide else _U32  # endOffset alone (sections.py)
+        self.array_view = np.frombuffer(data, np.uint8)
+        self.text = _text
         # Record names and short strings repeat thousands of times ("P",
         # "Lcl Translation", "OO"); decoding each once is a measurable win.
         self.names: dict[bytes, str] = {}
@@ -152,20 +158,40 @@ class _Parser:
         # dropped too, which spares building ~3 records per animated bone.
         self.skipped_ids: set[int | str] = set()
 
-    def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None) -> int:
+    def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None,
+                single: bool = False) -> int:
         """Append the records in ``[pos, end)`` to ``out``, up to a null record.
 
         ``top_name``: the name of the top-level record these are under (None
         for the top level itself). Returns the position after the null
-        record. This loop is the parser's hot path (one pass per record),
-        hence the inlined property decoding.
+        record. ``single``: ``[pos, end)`` is exactly one record, with no
+        null record after it. Raises ``CorruptFileError``.
         """
+        try:
+            return self._records(pos, end, depth, out, top_name, single)
+        except (struct.error, IndexError) as err:
+            # A length read past the end of the bytes: the record runs off the file.
+            raise CorruptFileError(None, f"truncated binary FBX record ({err})") from err
+
+    def subtree(self, pos: int, end: int, depth: int, top_name: str) -> list[FbxNode]:
+        """The records in ``[pos, end)`` (a deferred object's children)."""
+        out: list[FbxNode] = []
+        self.records(pos, end, depth, out, top_name)
+        return out
+
+    def _records(self, pos: int, end: int, depth: int, out: list, top_name: str | None, single: bool) -> int:
+        """``records`` without the error translation. This loop is the parser's
+        hot path (one pass per record), hence the inlined property decoding."""
         if depth > MAX_DEPTH:
             raise CorruptFileError(None, f"records nested deeper than {MAX_DEPTH} at byte {pos}")
         data, head, head_len, skip = self.data, self.head, self.head_len, self.skip
         names, strings, lazy = self.names, self.strings, self.lazy
         skipped = self.skipped_ids
         top = top_name is None
+        # Objects' own children: their ids mark skipped objects, and their
+        # records are parsed on first read when lazy.
+        objects = top_name == "Objects" and depth == 1
+        defer = objects and lazy
         append = out.append
         while pos < end:
             if pos + head_len > end:
@@ -191,7 +217,7 @@ class _Parser:
             if name is None:
                 name = names[raw_name] = raw_name.decode("latin-1")
             if name in skip:
-                if top_name == "Objects" and n_props and props_len >= 9:
+                if objects and n_props and props_len >= 9:
                     self.skipped_ids.add(_first_id(data, pos))
                 pos = rec_end
                 continue
@@ -266,13 +292,21 @@ class _Parser:
                     and (props[1] in skipped or props[2] in skipped)):
                 pos = rec_end  # a 6.x connection of a skipped object
                 continue
+            if defer and props_end < rec_end and not has_array:
+                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name)))
+                pos = rec_end
+                continue
             children: list[FbxNode] = []
             if props_end < rec_end:
-                self.records(props_end, rec_end, depth + 1, children,
-                             name if top else top_name)
+                bulk = _BULK.get(name) if top else None
+                if bulk is None or not bulk(self, props_end, rec_end, depth + 1, children):
+                    self._records(props_end, rec_end, depth + 1, children,
+                                  name if top else top_name, False)
             append(LazyFbxNode(name, props, children) if has_array
                    else FbxNode(name, props, children))
             pos = rec_end
+        if single:
+            return pos
         if top:  # every writer closes the top level with a null record
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
@@ -296,6 +330,9 @@ class _Parser:
         else:
             prop = _decode_array(self.data, pos, n, encoding, nbytes, dtype)
         return prop, pos + nbytes
+
+
+_BULK = {"Connections": read_connections}
 
 
 def _first_id(data: bytes, pos: int) -> int | str | None:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FbxDocument", "FbxNode", "LazyArray", "LazyFbxNode"]
+__all__ = ["DeferredFbxNode", "FbxDocument", "FbxNode", "LazyArray", "LazyFbxNode"]
 
 
 @dataclass(eq=False)
@@ -95,6 +95,35 @@ class LazyFbxNode(FbxNode):
     def props(self, value: list) -> None:
         self.__dict__["props"] = value
         self.__dict__["_lazy"] = any(isinstance(p, LazyArray) for p in value)
+
+
+class DeferredFbxNode(FbxNode):
+    """An ``FbxNode`` whose children are parsed on their first read.
+
+    The binary parser makes one of these for each object under ``Objects``:
+    a reader looks inside a fraction of them (a Model's properties, a
+    cluster's arrays) and never inside the rest (NodeAttributes, Skin
+    deformers, unskinned geometry). ``parse()`` returns the children and may
+    raise ``CorruptFileError``; a failed parse raises again on the next read.
+    """
+
+    def __init__(self, name: str, props: list, parse) -> None:
+        self.name = name
+        self.props = props
+        self.__dict__["_parse"] = parse
+
+    @property
+    def children(self) -> list[FbxNode]:
+        state = self.__dict__
+        children = state.get("children")
+        if children is None:
+            children = state["children"] = state["_parse"]()
+            del state["_parse"]
+        return children
+
+    @children.setter
+    def children(self, value: list[FbxNode]) -> None:
+        self.__dict__["children"] = value
 
 
 @dataclass(eq=False)
