@@ -146,6 +146,7 @@ class _Parser:
         self.head = _HEAD64 if wide else _HEAD32
         self.head_len = 25 if wide else 13
         self.skip = skip
+        self.skip_raw = frozenset(n.encode("latin-1") for n in skip)
         self.lazy = lazy
         self.first_field = _U64 if wide else _U32  # endOffset alone (sections.py)
         self.array_view = np.frombuffer(data, np.uint8)
@@ -184,14 +185,14 @@ class _Parser:
         hot path (one pass per record), hence the inlined property decoding."""
         if depth > MAX_DEPTH:
             raise CorruptFileError(None, f"records nested deeper than {MAX_DEPTH} at byte {pos}")
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip
+        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
         names, strings, lazy = self.names, self.strings, self.lazy
         skipped = self.skipped_ids
         top = top_name is None
-        # Objects' own children: their ids mark skipped objects, and their
-        # records are parsed on first read when lazy.
+        # Objects' own children: their ids mark skipped objects; theirs and
+        # Definitions' own children parse their records on first read when lazy.
         objects = top_name == "Objects" and depth == 1
-        defer = objects and lazy
+        defer = lazy and depth == 1 and (objects or top_name == "Definitions")
         append = out.append
         while pos < end:
             if pos + head_len > end:
@@ -213,14 +214,14 @@ class _Parser:
                     None, f"record at byte {name_at - head_len} ends at {rec_end}, "
                     f"outside its parent (ends {end})")
             raw_name = data[name_at:pos]
+            if raw_name in skip:  # latin-1 names: the same test as on the decoded name
+                if objects and n_props and props_len >= 9:
+                    skipped.add(_I64(data, pos + 1)[0] if data[pos] == 76 else _first_id(data, pos))
+                pos = rec_end
+                continue
             name = names.get(raw_name)
             if name is None:
                 name = names[raw_name] = raw_name.decode("latin-1")
-            if name in skip:
-                if objects and n_props and props_len >= 9:
-                    self.skipped_ids.add(_first_id(data, pos))
-                pos = rec_end
-                continue
             if n_props > props_len:  # each property takes at least 2 bytes
                 raise CorruptFileError(None, f"{n_props} properties in {props_len} bytes")
             has_array = False

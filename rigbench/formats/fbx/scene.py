@@ -78,13 +78,14 @@ def read_properties(node: FbxNode | None, into: dict[str, list] | None = None) -
     return out
 
 
-def _templates(root: FbxNode) -> dict[str, dict[str, list]]:
+def _templates(root: FbxNode, types: tuple[str, ...]) -> dict[str, dict[str, list]]:
+    """``Definitions`` property templates of the object types in ``types`` (the ones read)."""
     out: dict[str, dict[str, list]] = {}
     defs = root.find("Definitions")
     if defs is None:
         return out
     for ot in defs.find_all("ObjectType"):
-        if not ot.props or not isinstance(ot.props[0], str):
+        if not ot.props or not isinstance(ot.props[0], str) or ot.props[0] not in types:
             continue
         for tpl in ot.find_all("PropertyTemplate"):
             read_properties(tpl, out.setdefault(ot.props[0], {}))
@@ -101,7 +102,7 @@ def build_scene(doc: FbxDocument) -> FbxScene:
     objects_node = root.find("Objects")
     if objects_node is None:
         raise CorruptFileError(None, "FBX file has no Objects section")
-    templates = _templates(root)
+    templates = _templates(root, ("Model",))
     objects: dict[int | str, FbxObject] = {}
     settings: dict[str, list] = {}
     for node in objects_node.children:
