@@ -30,7 +30,7 @@ import numpy as np
 
 from ...errors import CorruptFileError
 from .nodes import DeferredFbxNode, FbxDocument, FbxNode, LazyArray, LazyFbxNode
-from .sections import read_connections
+from .sections import read_connections, read_objects, skip_table
 
 __all__ = ["MAGIC", "MAX_DEPTH", "is_binary_fbx", "parse_binary"]
 
@@ -147,6 +147,7 @@ class _Parser:
         self.head_len = 25 if wide else 13
         self.skip = skip
         self.skip_raw = frozenset(n.encode("latin-1") for n in skip)
+        self.skip_table = skip_table(self.skip_raw)
         self.lazy = lazy
         self.first_field = _U64 if wide else _U32  # endOffset alone (sections.py)
         self.array_view = np.frombuffer(data, np.uint8)
@@ -158,6 +159,10 @@ class _Parser:
         # Ids (7.x) or names (6.x) of skipped Objects: their connections are
         # dropped too, which spares building ~3 records per animated bone.
         self.skipped_ids: set[int | str] = set()
+        # The same int ids as arrays, when read in bulk (sections.py); loose_ids:
+        # some were added one by one (by the generic parser) and are only in the set.
+        self.skipped_longs: list[np.ndarray] = []
+        self.loose_ids = False
 
     def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None,
                 single: bool = False) -> int:
@@ -217,6 +222,7 @@ class _Parser:
             if raw_name in skip:  # latin-1 names: the same test as on the decoded name
                 if objects and n_props and props_len >= 9:
                     skipped.add(_I64(data, pos + 1)[0] if data[pos] == 76 else _first_id(data, pos))
+                    self.loose_ids = True
                 pos = rec_end
                 continue
             name = names.get(raw_name)
@@ -312,6 +318,10 @@ class _Parser:
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
 
+    def first_id(self, pos: int) -> int | str | None:
+        """The first property of the record whose props start at ``pos`` (see ``_first_id``)."""
+        return _first_id(self.data, pos)
+
     def array(self, code: int, pos: int, end: int, lazy: bool) -> tuple[object, int]:
         """The typed array property whose header starts at ``pos``; and the position after it."""
         dtype = _ARRAY_DTYPES.get(chr(code))
@@ -333,7 +343,7 @@ class _Parser:
         return prop, pos + nbytes
 
 
-_BULK = {"Connections": read_connections}
+_BULK = {"Objects": read_objects, "Connections": read_connections}
 
 
 def _first_id(data: bytes, pos: int) -> int | str | None:
