@@ -159,10 +159,8 @@ class _Parser:
         # Ids (7.x) or names (6.x) of skipped Objects: their connections are
         # dropped too, which spares building ~3 records per animated bone.
         self.skipped_ids: set[int | str] = set()
-        # The same int ids as arrays, when read in bulk (sections.py); loose_ids:
-        # some were added one by one (by the generic parser) and are only in the set.
+        # More of them, int ids found in bulk (sections.py); merge_skipped() moves them into the set.
         self.skipped_longs: list[np.ndarray] = []
-        self.loose_ids = False
 
     def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None,
                 single: bool = False) -> int:
@@ -222,7 +220,6 @@ class _Parser:
             if raw_name in skip:  # latin-1 names: the same test as on the decoded name
                 if objects and n_props and props_len >= 9:
                     skipped.add(_I64(data, pos + 1)[0] if data[pos] == 76 else _first_id(data, pos))
-                    self.loose_ids = True
                 pos = rec_end
                 continue
             name = names.get(raw_name)
@@ -307,6 +304,7 @@ class _Parser:
             if props_end < rec_end:
                 bulk = _BULK.get(name) if top else None
                 if bulk is None or not bulk(self, props_end, rec_end, depth + 1, children):
+                    self.merge_skipped()
                     self._records(props_end, rec_end, depth + 1, children,
                                   name if top else top_name, False)
             append(LazyFbxNode(name, props, children) if has_array
@@ -317,6 +315,12 @@ class _Parser:
         if top:  # every writer closes the top level with a null record
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
+
+    def merge_skipped(self) -> None:
+        """Move the ids found in bulk into ``skipped_ids`` (before the record loop tests connections)."""
+        for ids in self.skipped_longs:
+            self.skipped_ids.update(ids.tolist())
+        self.skipped_longs.clear()
 
     def first_id(self, pos: int) -> int | str | None:
         """The first property of the record whose props start at ``pos`` (see ``_first_id``)."""

@@ -141,11 +141,9 @@ def read_objects(p: _Parser, pos: int, end: int, depth: int, out: list) -> bool:
         codes = a[id_at]
         longs = id_at[codes == ord("L")]
         raw = np.ascontiguousarray(sliding_window_view(a, 8)[longs + 1]).view("<i8").reshape(-1)
-        p.skipped_ids.update(raw.tolist())
         p.skipped_longs.append(raw)
         for k in id_at[codes != ord("L")].tolist():  # 6.x names, or a first prop of another type
             p.skipped_ids.add(p.first_id(k))
-            p.loose_ids = True
     end_l = rec_end.tolist()
     records = p.records
     for k in np.flatnonzero(~skipped).tolist():
@@ -157,8 +155,12 @@ def _member(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """(N,) bool: which of ``values`` are in the sorted ``ids``."""
     if not len(ids):
         return np.zeros(len(values), bool)
-    at = np.minimum(np.searchsorted(ids, values), len(ids) - 1)
-    return ids[at] == values
+    order = np.argsort(values)  # sorted queries: searchsorted runs several times faster
+    ordered = values[order]
+    at = np.minimum(np.searchsorted(ids, ordered), len(ids) - 1)
+    out = np.empty(len(values), bool)
+    out[order] = ids[at] == ordered
+    return out
 
 
 def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> bool:
@@ -186,23 +188,24 @@ def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> b
             & (rows["s_len"] == 2) & (rows["l1"] == ord("L")) & (rows["l2"] == ord("L")))
     src, dst = rows["src"], rows["dst"]
     keep = np.ones(len(at), bool)
-    if p.skipped_ids:
-        ids = p.skipped_longs
-        if p.loose_ids:  # ids the generic parser found
-            ids = [*ids, np.fromiter((k for k in p.skipped_ids if type(k) is int), np.int64)]
-        ends = _member(np.concatenate([src, dst]), np.unique(np.concatenate(ids)))
+    ids = [*p.skipped_longs, np.fromiter((k for k in p.skipped_ids if type(k) is int), np.int64)]
+    ids = np.sort(np.concatenate(ids))
+    if len(ids):
+        ends = _member(np.concatenate([src, dst]), ids)
         keep = ~(is_c & (ends[:len(at)] | ends[len(at):]))
-    simple = (is_c & (n_props == 3) & (props_len == _C_PROPS_LEN) & (props_at + _C_PROPS_LEN == rec_end)).tolist()
-    kinds, strings, text = rows["kind"].tolist(), p.strings, p.text
-    src_l, dst_l, end_l = src.tolist(), dst.tolist(), rec_end.tolist()
-    append = out.append
-    for k in np.flatnonzero(keep).tolist():
-        if simple[k]:
-            raw = kinds[k].to_bytes(2, "little")
+    kept = np.flatnonzero(keep)
+    simple = (is_c & (n_props == 3) & (props_len == _C_PROPS_LEN) & (props_at + _C_PROPS_LEN == rec_end))[kept]
+    strings, text, append = p.strings, p.text, out.append
+    for k, plain, kind_code, child, parent, rec in zip(
+            kept.tolist(), simple.tolist(), rows["kind"][kept].tolist(), src[kept].tolist(), dst[kept].tolist(),
+            rec_end[kept].tolist(), strict=True):
+        if plain:
+            raw = kind_code.to_bytes(2, "little")
             kind = strings.get(raw)
             if kind is None:
                 kind = strings[raw] = text(raw)
-            append(FbxNode("C", [kind, src_l[k], dst_l[k]], []))
+            append(FbxNode("C", [kind, child, parent], []))
         else:
-            p.records(starts[k], end_l[k], depth, out, "Connections", single=True)
+            p.merge_skipped()  # the generic parser tests ids against the set
+            p.records(starts[k], rec, depth, out, "Connections", single=True)
     return True
