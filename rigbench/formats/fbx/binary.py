@@ -195,7 +195,8 @@ class _Parser:
         # Objects' own children: their ids mark skipped objects; theirs and
         # Definitions' own children parse their records on first read when lazy.
         objects = top_name == "Objects" and depth == 1
-        defer = lazy and depth == 1 and (objects or top_name == "Definitions")
+        inside = lazy and (top_name == "Objects" or top_name == "Definitions")
+        defer = inside and depth == 1
         append = out.append
         while pos < end:
             if pos + head_len > end:
@@ -300,6 +301,11 @@ class _Parser:
                 append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name)))
                 pos = rec_end
                 continue
+            if inside and name == "Properties70" and props_end < rec_end and not has_array:
+                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name),
+                                       partial(self.select, props_end, rec_end, depth + 1, top_name)))
+                pos = rec_end
+                continue
             children: list[FbxNode] = []
             if props_end < rec_end:
                 bulk = _BULK.get(name) if top else None
@@ -315,6 +321,34 @@ class _Parser:
         if top:  # every writer closes the top level with a null record
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
+
+    def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str]) -> list[FbxNode] | None:
+        """The records in ``[pos, end)`` whose first property is a string in ``names`` (a
+        ``Properties70`` block's wanted properties); the others are stepped over, not read.
+        None when the block's records do not chain cleanly to its null record: the
+        caller then reads every record, which names what is wrong.
+        """
+        data, head, head_len, strings = self.data, self.head, self.head_len, self.strings
+        out: list[FbxNode] = []
+        while pos + head_len <= end:
+            rec_end, n_props, props_len, name_len = head(data, pos)
+            if rec_end == 0:
+                if n_props or props_len or name_len or pos + head_len != end:
+                    return None
+                return out
+            props_at = pos + head_len + name_len
+            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+                return None
+            if n_props and props_len >= 5 and data[props_at] == 83:  # S
+                (length,) = _U32(data, props_at + 1)
+                raw = data[props_at + 5:props_at + 5 + length]
+                text = strings.get(raw)
+                if text is None:
+                    text = _text(raw)
+                if text in names:
+                    self.records(pos, rec_end, depth, out, top_name, single=True)
+            pos = rec_end
+        return None
 
     def merge_skipped(self) -> None:
         """Move the ids found in bulk into ``skipped_ids`` (before the record loop tests connections)."""

@@ -14,7 +14,7 @@ of typed properties and a list of children. Both parsers produce the same
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -105,12 +105,23 @@ class DeferredFbxNode(FbxNode):
     cluster's arrays) and never inside the rest (NodeAttributes, Skin
     deformers, unskinned geometry). ``parse()`` returns the children and may
     raise ``CorruptFileError``; a failed parse raises again on the next read.
+    A ``Properties70`` block also has ``select``: the properties a reader
+    asks for, without parsing the others.
     """
 
-    def __init__(self, name: str, props: list, parse) -> None:
+    def __init__(self, name: str, props: list, parse, select=None) -> None:
         self.name = name
         self.props = props
         self.__dict__["_parse"] = parse
+        self.__dict__["_select"] = select
+
+    def select(self, names: Collection[str]) -> list[FbxNode] | None:
+        """The children whose first property is a string in ``names``, in file order,
+        parsed without the others; None where that shortcut does not apply (read ``children``)."""
+        state = self.__dict__
+        if "children" in state or state["_select"] is None:
+            return None
+        return state["_select"](names)
 
     @property
     def children(self) -> list[FbxNode]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...errors import CorruptFileError
-from .nodes import FbxDocument, FbxNode
+from .nodes import DeferredFbxNode, FbxDocument, FbxNode
 from .transform import NodeTransform
 
 __all__ = ["FbxObject", "FbxScene", "build_scene", "node_transform", "read_properties"]
@@ -59,8 +59,13 @@ class FbxScene:
         return out
 
 
-def read_properties(node: FbxNode | None, into: dict[str, list] | None = None) -> dict[str, list]:
-    """``Properties70``/``Properties60`` children of ``node`` -> name -> values."""
+def read_properties(node: FbxNode | None, into: dict[str, list] | None = None,
+                    names: frozenset[str] | None = None) -> dict[str, list]:
+    """``Properties70``/``Properties60`` children of ``node`` -> name -> values.
+
+    ``names``: only these properties (a lazily parsed binary block then
+    parses only their records).
+    """
     out = {} if into is None else into
     if node is None:
         return out
@@ -71,15 +76,16 @@ def read_properties(node: FbxNode | None, into: dict[str, list] | None = None) -
             first = 3  # Property: name, type, flags, values...
         else:
             continue
-        for p in block.children:
+        records = block.select(names) if names is not None and isinstance(block, DeferredFbxNode) else None
+        for p in block.children if records is None else records:
             props = p.props
-            if len(props) >= first and isinstance(props[0], str):
+            if len(props) >= first and isinstance(props[0], str) and (names is None or props[0] in names):
                 out[props[0]] = props[first:]
     return out
 
 
-def _templates(root: FbxNode, types: tuple[str, ...]) -> dict[str, dict[str, list]]:
-    """``Definitions`` property templates of the object types in ``types`` (the ones read)."""
+def _templates(root: FbxNode, types: tuple[str, ...], names: frozenset[str]) -> dict[str, dict[str, list]]:
+    """``Definitions`` property templates of the object types in ``types``, properties in ``names`` (the ones read)."""
     out: dict[str, dict[str, list]] = {}
     defs = root.find("Definitions")
     if defs is None:
@@ -88,7 +94,7 @@ def _templates(root: FbxNode, types: tuple[str, ...]) -> dict[str, dict[str, lis
         if not ot.props or not isinstance(ot.props[0], str) or ot.props[0] not in types:
             continue
         for tpl in ot.find_all("PropertyTemplate"):
-            read_properties(tpl, out.setdefault(ot.props[0], {}))
+            read_properties(tpl, out.setdefault(ot.props[0], {}), names)
     return out
 
 
@@ -102,7 +108,7 @@ def build_scene(doc: FbxDocument) -> FbxScene:
     objects_node = root.find("Objects")
     if objects_node is None:
         raise CorruptFileError(None, "FBX file has no Objects section")
-    templates = _templates(root, ("Model",))
+    templates = _templates(root, ("Model",), TRANSFORM_PROPERTIES)
     objects: dict[int | str, FbxObject] = {}
     settings: dict[str, list] = {}
     for node in objects_node.children:
@@ -124,7 +130,7 @@ def build_scene(doc: FbxDocument) -> FbxScene:
         obj = FbxObject(key, node.name, _split_name(full), subtype, node)
         if node.name == "Model":
             obj.props = dict(templates.get("Model", {}))
-            read_properties(node, obj.props)
+            read_properties(node, obj.props, TRANSFORM_PROPERTIES)
         objects[key] = obj
     gs = root.find("GlobalSettings")
     if gs is not None:
@@ -146,6 +152,14 @@ def build_scene(doc: FbxDocument) -> FbxScene:
         if prop is None:
             children.setdefault(parent, []).append(child)
     return FbxScene(doc.version, objects, parents, children, settings)
+
+
+# The Model properties node_transform reads: the only ones build_scene keeps.
+TRANSFORM_PROPERTIES = frozenset({
+    "Lcl Translation", "Lcl Rotation", "Lcl Scaling", "PreRotation", "PostRotation", "RotationOffset",
+    "RotationPivot", "ScalingOffset", "ScalingPivot", "RotationOrder", "RotationActive",
+    "RotationSpaceForLimitOnly", "InheritType", "GeometricTranslation", "GeometricRotation", "GeometricScaling",
+})
 
 
 def _vec(props: dict[str, list], name: str, default: tuple) -> tuple:
