@@ -122,6 +122,8 @@ def _decode_array(data: bytes, start: int, count: int, encoding: int, nbytes: in
                   dtype: np.dtype) -> np.ndarray:
     """One typed array property -> writable 1-D array of ``count`` items."""
     want = count * dtype.itemsize
+    if encoding == 0 and nbytes == want:  # raw: one copy straight out of the file bytes
+        return np.frombuffer(data, dtype, count, start).copy()
     raw = data[start:start + nbytes]
     if encoding == 1:
         inflater = zlib.decompressobj()

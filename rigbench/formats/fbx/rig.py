@@ -26,7 +26,7 @@ from ...errors import CorruptFileError, CyclicHierarchyError, EmptyAssetError
 from ...skeleton import topological_order
 from .geometry import cluster_arrays, mesh_arrays
 from .scene import FbxObject, FbxScene, node_transform
-from .transform import geometric_matrix, local_matrices, matrix_from_fbx, world_matrices
+from .transform import geometric_matrix, local_matrices, world_matrices
 
 __all__ = ["BONE_TYPES", "Rig", "build_rig"]
 
@@ -155,14 +155,23 @@ def _pose_binds(scene: FbxScene, link_bind: dict, extent: float) -> dict:
     for pose in scene.objects.values():
         if pose.cls != "Pose" or pose.subtype != "BindPose":
             continue
-        mats = {}
+        keys, values = [], []
         for pn in pose.node.find_all("PoseNode"):
             node, matrix = pn.find("Node"), pn.child_array("Matrix")
             if node is None or not node.props or matrix is None or matrix.size != 16:
                 continue
-            if np.isfinite(matrix).all():
-                mats[node.props[0]] = matrix_from_fbx(matrix)
-        agree = all(np.abs(m - link_bind[k]).max() <= _AGREE * extent for k, m in mats.items() if k in link_bind)
+            keys.append(node.props[0])
+            values.append(matrix)
+        if not keys:
+            continue
+        stacked = np.stack(values)  # (P, 16) column-major FBX matrices, checked and turned together
+        finite = np.isfinite(stacked).all(axis=1).tolist()
+        turned = stacked.reshape(-1, 4, 4).transpose(0, 2, 1)
+        mats = {k: turned[i] for i, k in enumerate(keys) if finite[i]}
+        linked = [k for k in mats if k in link_bind]
+        agree = not linked or bool(
+            np.abs(np.stack([mats[k] for k in linked]) - np.stack([link_bind[k] for k in linked])).max()
+            <= _AGREE * extent)
         if agree:
             for k, m in mats.items():
                 out.setdefault(k, m)

@@ -149,7 +149,7 @@ def local_matrices(nts: list[NodeTransform]) -> tuple[np.ndarray, np.ndarray]:
     tr, rot, sc, pre, post, roff, rp, soff, sp = (cols[:, i] for i in range(9))
     orders = np.array([t.rotation_order for t in nts])
     r = np.empty((n, 3, 3))
-    for order in np.unique(orders):
+    for order in sorted(set(orders.tolist())):  # np.unique costs more than the few rotations
         sel = orders == order
         r[sel] = euler_matrix(rot[sel], int(order))
     r = euler_matrix(pre, 0) @ r @ np.swapaxes(euler_matrix(post, 0), -1, -2)
