@@ -324,6 +324,43 @@ class _Parser:
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
 
+    def object_record(self, pos: int, rec_end: int, depth: int, out: list) -> None:
+        """Append the record ``[pos, rec_end)`` directly under ``Objects`` to ``out``.
+
+        The common shape (props ``L id, S name, S subtype`` and children,
+        parsed lazily) is read here without the record loop; any other
+        shape goes through it. The caller has checked the header.
+        """
+        data, head_len = self.data, self.head_len
+        _, n_props, props_len, name_len = self.head(data, pos)
+        name_at = pos + head_len
+        at = name_at + name_len
+        props_end = at + props_len
+        raw_name = data[name_at:at]
+        if (self.lazy and n_props == 3 and props_len >= 19 and props_end < rec_end and data[at] == 76
+                and data[at + 9] == 83 and raw_name != b"C" and raw_name != b"Connect"):
+            (length,) = _U32(data, at + 10)
+            second = at + 14 + length
+            if second + 5 <= props_end and data[second] == 83 and second + 5 + _U32(data, second + 1)[0] == props_end:
+                name = self.names.get(raw_name)
+                if name is None:
+                    name = self.names[raw_name] = raw_name.decode("latin-1")
+                props = [_I64(data, at + 1)[0], self.string(data[at + 14:second]),
+                         self.string(data[second + 5:props_end])]
+                parse = partial(self.subtree, props_end, rec_end, depth + 1, "Objects")
+                out.append(DeferredFbxNode(name, props, parse))
+                return
+        self.records(pos, rec_end, depth, out, "Objects", single=True)
+
+    def string(self, raw: bytes) -> str:
+        """A string property's text, through the cache of short strings (as the record loop does)."""
+        text = self.strings.get(raw)
+        if text is None:
+            text = _text(raw)
+            if len(raw) < 64:
+                self.strings[raw] = text
+        return text
+
     def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str]) -> list[FbxNode] | None:
         """The records in ``[pos, end)`` whose first property is a string in ``names`` (a
         ``Properties70`` block's wanted properties); the others are stepped over, not read.

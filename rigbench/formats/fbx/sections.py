@@ -145,9 +145,9 @@ def read_objects(p: _Parser, pos: int, end: int, depth: int, out: list) -> bool:
         for k in id_at[codes != ord("L")].tolist():  # 6.x names, or a first prop of another type
             p.skipped_ids.add(p.first_id(k))
     end_l = rec_end.tolist()
-    records = p.records
+    record = p.object_record
     for k in np.flatnonzero(~skipped).tolist():
-        records(starts[k], end_l[k], depth, out, "Objects", single=True)
+        record(starts[k], end_l[k], depth, out)
     return True
 
 
@@ -196,9 +196,9 @@ def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> b
     kept = np.flatnonzero(keep)
     simple = (is_c & (n_props == 3) & (props_len == _C_PROPS_LEN) & (props_at + _C_PROPS_LEN == rec_end))[kept]
     strings, text, append = p.strings, p.text, out.append
-    for k, plain, kind_code, child, parent, rec in zip(
-            kept.tolist(), simple.tolist(), rows["kind"][kept].tolist(), src[kept].tolist(), dst[kept].tolist(),
-            rec_end[kept].tolist(), strict=True):
+    for k, plain, c_shape, kind_code, child, parent, rec in zip(
+            kept.tolist(), simple.tolist(), is_c[kept].tolist(), rows["kind"][kept].tolist(), src[kept].tolist(),
+            dst[kept].tolist(), rec_end[kept].tolist(), strict=True):
         if plain:
             raw = kind_code.to_bytes(2, "little")
             kind = strings.get(raw)
@@ -206,6 +206,7 @@ def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> b
                 kind = strings[raw] = text(raw)
             append(FbxNode("C", [kind, child, parent], []))
         else:
-            p.merge_skipped()  # the generic parser tests ids against the set
+            if not c_shape:  # ids of another type: the generic parser tests them against the set
+                p.merge_skipped()
             p.records(starts[k], rec, depth, out, "Connections", single=True)
     return True
