@@ -15,7 +15,7 @@ from ...errors import CorruptFileError, NonFiniteError
 from .nodes import FbxNode
 from .transform import matrix_from_fbx
 
-__all__ = ["cluster_arrays", "mesh_arrays", "triangulate"]
+__all__ = ["cluster_arrays", "clusters_arrays", "mesh_arrays", "triangulate"]
 
 
 def triangulate(pvi: np.ndarray, n_vertices: int, what: str = "mesh") -> np.ndarray:
@@ -71,6 +71,49 @@ def _matrix(node: FbxNode, name: str, what: str) -> np.ndarray | None:
     if not np.isfinite(values).all():
         raise NonFiniteError(None, f"{what}: {name} matrix has non-finite values")
     return matrix_from_fbx(values)
+
+
+def clusters_arrays(nodes: list[FbxNode], n_vertices: int
+                    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]] | None:
+    """``cluster_arrays`` of several clusters of one mesh, checked together.
+
+    Returns what ``cluster_arrays`` returns for each node, or None when any
+    of them would raise: the caller then calls ``cluster_arrays`` one by
+    one, which raises for the first bad cluster with its reason.
+    """
+    try:
+        idxs, weights, mats = [], [], []
+        for node in nodes:
+            idx = node.child_array("Indexes", np.int64)
+            w = node.child_array("Weights")
+            idxs.append(np.zeros(0, np.int64) if idx is None else idx)
+            weights.append(np.zeros(0) if w is None else w)
+            if len(idxs[-1]) != len(weights[-1]):
+                return None
+            for name in ("TransformLink", "Transform"):
+                values = node.child_array(name)
+                if values is not None and values.size != 16:
+                    return None
+                mats.append(values)
+    except (CorruptFileError, NonFiniteError):
+        return None
+    if not nodes:
+        return []
+    flat = np.concatenate(idxs)
+    if len(flat) and (flat.min() < 0 or flat.max() >= n_vertices):
+        return None
+    if not np.isfinite(np.concatenate(weights)).all():
+        return None
+    present = [m for m in mats if m is not None]
+    turned: list[np.ndarray | None] = [None] * len(mats)
+    if present:
+        stacked = np.stack(present)
+        if not np.isfinite(stacked).all():
+            return None
+        # Column-major FBX matrices -> ours, all at once (matrix_from_fbx one by one).
+        done = iter(np.ascontiguousarray(stacked.reshape(-1, 4, 4).transpose(0, 2, 1)))
+        turned = [None if m is None else next(done) for m in mats]
+    return [(idxs[k], weights[k], turned[2 * k], turned[2 * k + 1]) for k in range(len(nodes))]
 
 
 def cluster_arrays(node: FbxNode, n_vertices: int, what: str = "cluster"

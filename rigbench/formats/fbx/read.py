@@ -12,6 +12,7 @@ the Up/Front/Coord axes map to +Y/+Z/+X, as the FBX SDK converts to Y-up.
 
 from __future__ import annotations
 
+import gc
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,19 @@ def frame_matrix(settings: dict[str, list], warnings: list[str] | None = None) -
 
 def load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
     """Load the one rigged asset of an FBX file (see the module docstring)."""
+    # The node tree is acyclic and short-lived, and the binary parser reads
+    # most of it lazily, during scene and rig building: with the cyclic
+    # collector on, each burst of new nodes would rescan everything alive.
+    gc_was_on = gc.isenabled()
+    gc.disable()
+    try:
+        return _load(path, data, asset_id)
+    finally:
+        if gc_was_on:
+            gc.enable()
+
+
+def _load(path: Path, data: bytes, asset_id: str) -> list[RiggedAsset]:
     from .rig import build_rig
     from .scene import build_scene
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from ...errors import CorruptFileError, CyclicHierarchyError, EmptyAssetError
 from ...skeleton import topological_order
-from .geometry import cluster_arrays, mesh_arrays
+from .geometry import cluster_arrays, clusters_arrays, mesh_arrays
 from .scene import FbxObject, FbxScene, node_transform
 from .transform import geometric_matrix, local_matrices, world_matrices
 
@@ -131,22 +131,31 @@ def _skins(scene: FbxScene, warnings: list[str]) -> list[_Skin]:
         if len(models) > 1:
             warnings.append(f"skinned mesh {label!r} instanced by {len(models)} models: used once")
         vertices, faces = mesh_arrays(geom.node, f"mesh {label!r}")
-        clusters = []
+        linked: list[tuple[FbxObject, int | str, str]] = []  # cluster, bone, its name in errors
         for c in scene.sources(skin.key, "Deformer"):
             if c.subtype != "Cluster":
                 continue
             what = f"skin cluster {c.name!r}" if c.name else f"skin cluster {c.key!r}"
             for k in scene.children.get(c.key, ()):
                 if k not in scene.objects:
+                    _cluster_list(linked, len(vertices), one_by_one=True)  # an earlier cluster's error comes first
                     raise CorruptFileError(None, f"{what} links missing node {k!r}")
             bones = scene.sources(c.key, "Model")
             if not bones:
                 warnings.append(f"{what} links no bone: its weights dropped")
                 continue
-            idx, w, link, transform = cluster_arrays(c.node, len(vertices), what)
-            clusters.append(_Cluster(c, bones[0].key, idx, w, link, transform))
-        out.append(_Skin(geom, models, label, vertices, faces, clusters))
+            linked.append((c, bones[0].key, what))
+        out.append(_Skin(geom, models, label, vertices, faces, _cluster_list(linked, len(vertices))))
     return out
+
+
+def _cluster_list(linked: list[tuple[FbxObject, int | str, str]], n_vertices: int,
+                  one_by_one: bool = False) -> list[_Cluster]:
+    """The clusters' arrays, checked together (or one by one, as ``cluster_arrays`` raises for the first bad one)."""
+    arrays = None if one_by_one else clusters_arrays([c.node for c, _, _ in linked], n_vertices)
+    if arrays is None:
+        arrays = [cluster_arrays(c.node, n_vertices, what) for c, _, what in linked]
+    return [_Cluster(c, bone, *a) for (c, bone, _), a in zip(linked, arrays, strict=True)]
 
 
 def _pose_binds(scene: FbxScene, link_bind: dict, extent: float) -> dict:
