@@ -385,7 +385,17 @@ class _Parser:
                 if text is None:
                     text = _text(raw)
                 if text in names:
-                    self.records(pos, rec_end, depth, out, top_name, single=True)
+                    props = None
+                    if props_at + props_len == rec_end and n_props <= props_len:  # a leaf: read here
+                        props = _scalars(data, props_at, rec_end, n_props, strings)
+                    raw_name = data[pos + head_len:props_at]
+                    if props is None or raw_name in self.skip_raw or raw_name in (b"C", b"Connect"):
+                        self.records(pos, rec_end, depth, out, top_name, single=True)
+                    else:
+                        name = self.names.get(raw_name)
+                        if name is None:
+                            name = self.names[raw_name] = raw_name.decode("latin-1")
+                        out.append(FbxNode(name, props, []))
             pos = rec_end
         return None
 
@@ -418,6 +428,49 @@ class _Parser:
         else:
             prop = _decode_array(self.data, pos, n, encoding, nbytes, dtype)
         return prop, pos + nbytes
+
+
+def _scalars(data: bytes, pos: int, end: int, n: int, strings: dict[bytes, str]) -> list | None:
+    """The ``n`` properties in ``[pos, end)`` when all are scalars or strings and fill it exactly
+    (the record loop's decoding, for ``select``); None for anything else (arrays, raw bytes, a bad length)."""
+    out: list = []
+    push = out.append
+    for _ in range(n):
+        if pos >= end:
+            return None
+        code = data[pos]
+        pos += 1
+        if code == 83:  # S
+            if pos + 4 > end:
+                return None
+            (length,) = _U32(data, pos)
+            pos += 4
+            raw = data[pos:pos + length]
+            pos += length
+            text = strings.get(raw)
+            if text is None:
+                text = _text(raw)
+                if length < 64:
+                    strings[raw] = text
+            push(text)
+        elif code == 68:  # D
+            if pos + 8 > end:
+                return None
+            push(_F64(data, pos)[0])
+            pos += 8
+        elif code == 73:  # I
+            if pos + 4 > end:
+                return None
+            push(_I32(data, pos)[0])
+            pos += 4
+        elif code == 76:  # L
+            if pos + 8 > end:
+                return None
+            push(_I64(data, pos)[0])
+            pos += 8
+        else:
+            return None
+    return out if pos == end else None
 
 
 _BULK = {"Objects": read_objects, "Connections": read_connections}
