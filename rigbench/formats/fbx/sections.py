@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from .nodes import FbxNode
 
@@ -44,6 +43,12 @@ def _layout(size: int) -> np.dtype:
 
 _LAYOUTS = {4: _layout(4), 8: _layout(8)}
 _C_PROPS_LEN = 25  # S"xx" L L: 7 + 9 + 9 bytes
+
+
+def _rows(a: np.ndarray, at: np.ndarray, width: int) -> np.ndarray:
+    """(N, width) uint8: the ``width`` bytes at each offset in ``at`` (which must leave ``width`` bytes)."""
+    windows = np.ndarray((len(a) - width + 1, width), np.uint8, buffer=a, strides=(1, 1))
+    return windows[at]  # a fancy index on the first axis: one row copy each
 
 
 def _siblings(p: _Parser, pos: int, end: int) -> list[int] | None:
@@ -104,7 +109,7 @@ def _skipped(p: _Parser, a: np.ndarray, at: np.ndarray, name_len: np.ndarray) ->
     hashes, skip_words, skip_lens = p.skip_table
     if not len(hashes):
         return np.zeros(len(at), bool)
-    words = _name_words(sliding_window_view(a, _NAME)[at + p.head_len], name_len)
+    words = _name_words(_rows(a, at + p.head_len, _NAME), name_len)
     h = _hash(words, name_len)
     k = np.minimum(np.searchsorted(hashes, h), len(hashes) - 1)
     # The hash only narrows it down: the name bytes decide.
@@ -127,7 +132,7 @@ def read_objects(p: _Parser, pos: int, end: int, depth: int, out: list) -> bool:
     if starts[-1] + p.head_len + _NAME + 9 > len(a):
         return False
     at = np.array(starts, np.int64)
-    head = np.ascontiguousarray(sliding_window_view(a, p.head_len)[at])
+    head = _rows(a, at, p.head_len)
     fields = head[:, :3 * size].view(f"<u{size}").astype(np.int64)  # endOffset, numProperties, propertyListLen
     rec_end, n_props, props_len = fields[:, 0], fields[:, 1], fields[:, 2]
     name_len = head[:, -1].astype(np.int64)
@@ -140,7 +145,7 @@ def read_objects(p: _Parser, pos: int, end: int, depth: int, out: list) -> bool:
         id_at = props_at[with_id]
         codes = a[id_at]
         longs = id_at[codes == ord("L")]
-        raw = np.ascontiguousarray(sliding_window_view(a, 8)[longs + 1]).view("<i8").reshape(-1)
+        raw = _rows(a, longs + 1, 8).view("<i8").reshape(-1)
         p.skipped_longs.append(raw)
         for k in id_at[codes != ord("L")].tolist():  # 6.x names, or a first prop of another type
             p.skipped_ids.add(p.first_id(k))
@@ -177,7 +182,7 @@ def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> b
     if starts[-1] + layout.itemsize > len(a):
         return False
     at = np.array(starts, np.int64)
-    rows = np.ascontiguousarray(sliding_window_view(a, layout.itemsize)[at]).view(layout)[:, 0]
+    rows = _rows(a, at, layout.itemsize).view(layout)[:, 0]
     rec_end = rows["end"].astype(np.int64)
     props_len = rows["props_len"].astype(np.int64)
     n_props = rows["n_props"]
