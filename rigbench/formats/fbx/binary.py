@@ -300,7 +300,8 @@ class _Parser:
                 pos = rec_end  # a 6.x connection of a skipped object
                 continue
             if defer and props_end < rec_end and not has_array:
-                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name)))
+                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name),
+                                       partial(self.object_select, props_end, rec_end, depth + 1, top_name)))
                 pos = rec_end
                 continue
             if inside and name == "Properties70" and props_end < rec_end and not has_array:
@@ -348,7 +349,8 @@ class _Parser:
                 props = [_I64(data, at + 1)[0], self.string(data[at + 14:second]),
                          self.string(data[second + 5:props_end])]
                 parse = partial(self.subtree, props_end, rec_end, depth + 1, "Objects")
-                out.append(DeferredFbxNode(name, props, parse))
+                out.append(DeferredFbxNode(name, props, parse,
+                                           partial(self.object_select, props_end, rec_end, depth + 1, "Objects")))
                 return
         self.records(pos, rec_end, depth, out, "Objects", single=True)
 
@@ -396,6 +398,33 @@ class _Parser:
                         if name is None:
                             name = self.names[raw_name] = raw_name.decode("latin-1")
                         out.append(FbxNode(name, props, []))
+            pos = rec_end
+        return None
+
+    def object_select(self, pos: int, end: int, depth: int, top_name: str,
+                      names: Collection[str]) -> list[FbxNode] | None:
+        """``select`` over every ``Properties70`` record among the records in ``[pos, end)`` (an
+        object's children), the others stepped over; None where a record does not chain
+        cleanly or a ``Properties60`` block needs the plain reader."""
+        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        out: list[FbxNode] = []
+        while pos + head_len <= end:
+            rec_end, n_props, props_len, name_len = head(data, pos)
+            if rec_end == 0:
+                if n_props or props_len or name_len or pos + head_len != end:
+                    return None
+                return out
+            props_at = pos + head_len + name_len
+            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+                return None
+            raw_name = data[pos + head_len:props_at]
+            if raw_name == b"Properties60":
+                return None
+            if raw_name == b"Properties70" and raw_name not in skip and props_at + props_len < rec_end:
+                found = self.select(props_at + props_len, rec_end, depth + 1, top_name, names)
+                if found is None:
+                    return None
+                out.extend(found)
             pos = rec_end
         return None
 

@@ -105,8 +105,10 @@ class DeferredFbxNode(FbxNode):
     cluster's arrays) and never inside the rest (NodeAttributes, Skin
     deformers, unskinned geometry). ``parse()`` returns the children and may
     raise ``CorruptFileError``; a failed parse raises again on the next read.
-    A ``Properties70`` block also has ``select``: the properties a reader
-    asks for, without parsing the others.
+    ``select(names)`` gives the ``Properties70`` records (``P``) a reader
+    asks for without parsing the others: for a ``Properties70`` block its
+    own children, for an object the records of its ``Properties70``
+    children (its other children unread).
     """
 
     def __init__(self, name: str, props: list, parse, select=None) -> None:
@@ -116,8 +118,8 @@ class DeferredFbxNode(FbxNode):
         self.__dict__["_select"] = select
 
     def select(self, names: Collection[str]) -> list[FbxNode] | None:
-        """The children whose first property is a string in ``names``, in file order,
-        parsed without the others; None where that shortcut does not apply (read ``children``)."""
+        """The ``Properties70`` records (see the class docstring) whose first property is a string
+        in ``names``, in file order; None where that shortcut does not apply (read ``children``)."""
         state = self.__dict__
         if "children" in state or state["_select"] is None:
             return None

@@ -69,6 +69,14 @@ def read_properties(node: FbxNode | None, into: dict[str, list] | None = None,
     out = {} if into is None else into
     if node is None:
         return out
+    if names is not None and isinstance(node, DeferredFbxNode):
+        records = node.select(names)  # its Properties70 records, its other records unread
+        if records is not None:
+            for p in records:
+                props = p.props
+                if len(props) >= 4 and isinstance(props[0], str) and props[0] in names:
+                    out[props[0]] = props[4:]
+            return out
     for block in node.children:
         if block.name == "Properties70":
             first = 4  # P: name, type, label, flags, values...
