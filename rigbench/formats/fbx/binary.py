@@ -13,6 +13,13 @@ float64, ``L`` int64, ``S`` string, ``R`` raw bytes; ``f d l i b`` typed
 arrays (``count, encoding, byteLength``; encoding 1 is zlib). Arrays are
 kept undecoded (``LazyArray``) until a reader touches the record's props.
 
+Speed (the reader keeps a few hundred of an animated file's many thousand
+records): ``sections.py`` reads ``Objects`` and ``Connections`` in bulk,
+dropping animation objects and their links there; each kept object parses
+its own records on first read (``DeferredFbxNode``), and ``lazy.py`` builds
+the common objects and picks wanted ``Properties70`` entries without the
+generic record loop.
+
 Every inconsistency raises ``CorruptFileError(None, reason)``; lengths are
 checked against the bytes that are really there before anything is sliced,
 allocated or inflated, and nesting depth is capped.
@@ -29,6 +36,8 @@ from functools import partial
 import numpy as np
 
 from ...errors import CorruptFileError
+from .lazy import LazyReads
+from .lazy import decode_text as _text
 from .nodes import DeferredFbxNode, FbxDocument, FbxNode, LazyArray, LazyFbxNode
 from .sections import read_connections, read_objects, skip_table
 
@@ -140,7 +149,7 @@ def _decode_array(data: bytes, start: int, count: int, encoding: int, nbytes: in
     return np.frombuffer(bytearray(raw), dtype)
 
 
-class _Parser:
+class _Parser(LazyReads):
     """The state of one parse: the bytes, the options and the string caches."""
 
     def __init__(self, data: bytes, wide: bool, skip: frozenset[str], lazy: bool) -> None:
@@ -325,109 +334,6 @@ class _Parser:
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
 
-    def object_record(self, pos: int, rec_end: int, depth: int, out: list) -> None:
-        """Append the record ``[pos, rec_end)`` directly under ``Objects`` to ``out``.
-
-        The common shape (props ``L id, S name, S subtype`` and children,
-        parsed lazily) is read here without the record loop; any other
-        shape goes through it. The caller has checked the header.
-        """
-        data, head_len = self.data, self.head_len
-        _, n_props, props_len, name_len = self.head(data, pos)
-        name_at = pos + head_len
-        at = name_at + name_len
-        props_end = at + props_len
-        raw_name = data[name_at:at]
-        if (self.lazy and n_props == 3 and props_len >= 19 and props_end < rec_end and data[at] == 76
-                and data[at + 9] == 83 and raw_name != b"C" and raw_name != b"Connect"):
-            (length,) = _U32(data, at + 10)
-            second = at + 14 + length
-            if second + 5 <= props_end and data[second] == 83 and second + 5 + _U32(data, second + 1)[0] == props_end:
-                name = self.names.get(raw_name)
-                if name is None:
-                    name = self.names[raw_name] = raw_name.decode("latin-1")
-                props = [_I64(data, at + 1)[0], self.string(data[at + 14:second]),
-                         self.string(data[second + 5:props_end])]
-                parse = partial(self.subtree, props_end, rec_end, depth + 1, "Objects")
-                out.append(DeferredFbxNode(name, props, parse,
-                                           partial(self.object_select, props_end, rec_end, depth + 1, "Objects")))
-                return
-        self.records(pos, rec_end, depth, out, "Objects", single=True)
-
-    def string(self, raw: bytes) -> str:
-        """A string property's text, through the cache of short strings (as the record loop does)."""
-        text = self.strings.get(raw)
-        if text is None:
-            text = _text(raw)
-            if len(raw) < 64:
-                self.strings[raw] = text
-        return text
-
-    def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str]) -> list[FbxNode] | None:
-        """The records in ``[pos, end)`` whose first property is a string in ``names`` (a
-        ``Properties70`` block's wanted properties); the others are stepped over, not read.
-        None when the block's records do not chain cleanly to its null record: the
-        caller then reads every record, which names what is wrong.
-        """
-        data, head, head_len, strings = self.data, self.head, self.head_len, self.strings
-        out: list[FbxNode] = []
-        while pos + head_len <= end:
-            rec_end, n_props, props_len, name_len = head(data, pos)
-            if rec_end == 0:
-                if n_props or props_len or name_len or pos + head_len != end:
-                    return None
-                return out
-            props_at = pos + head_len + name_len
-            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
-                return None
-            if n_props and props_len >= 5 and data[props_at] == 83:  # S
-                (length,) = _U32(data, props_at + 1)
-                raw = data[props_at + 5:props_at + 5 + length]
-                text = strings.get(raw)
-                if text is None:
-                    text = _text(raw)
-                if text in names:
-                    props = None
-                    if props_at + props_len == rec_end and n_props <= props_len:  # a leaf: read here
-                        props = _scalars(data, props_at, rec_end, n_props, strings)
-                    raw_name = data[pos + head_len:props_at]
-                    if props is None or raw_name in self.skip_raw or raw_name in (b"C", b"Connect"):
-                        self.records(pos, rec_end, depth, out, top_name, single=True)
-                    else:
-                        name = self.names.get(raw_name)
-                        if name is None:
-                            name = self.names[raw_name] = raw_name.decode("latin-1")
-                        out.append(FbxNode(name, props, []))
-            pos = rec_end
-        return None
-
-    def object_select(self, pos: int, end: int, depth: int, top_name: str,
-                      names: Collection[str]) -> list[FbxNode] | None:
-        """``select`` over every ``Properties70`` record among the records in ``[pos, end)`` (an
-        object's children), the others stepped over; None where a record does not chain
-        cleanly or a ``Properties60`` block needs the plain reader."""
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
-        out: list[FbxNode] = []
-        while pos + head_len <= end:
-            rec_end, n_props, props_len, name_len = head(data, pos)
-            if rec_end == 0:
-                if n_props or props_len or name_len or pos + head_len != end:
-                    return None
-                return out
-            props_at = pos + head_len + name_len
-            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
-                return None
-            raw_name = data[pos + head_len:props_at]
-            if raw_name == b"Properties60":
-                return None
-            if raw_name == b"Properties70" and raw_name not in skip and props_at + props_len < rec_end:
-                found = self.select(props_at + props_len, rec_end, depth + 1, top_name, names)
-                if found is None:
-                    return None
-                out.extend(found)
-            pos = rec_end
-        return None
-
     def merge_skipped(self) -> None:
         """Move the ids found in bulk into ``skipped_ids`` (before the record loop tests connections)."""
         for ids in self.skipped_longs:
@@ -459,49 +365,6 @@ class _Parser:
         return prop, pos + nbytes
 
 
-def _scalars(data: bytes, pos: int, end: int, n: int, strings: dict[bytes, str]) -> list | None:
-    """The ``n`` properties in ``[pos, end)`` when all are scalars or strings and fill it exactly
-    (the record loop's decoding, for ``select``); None for anything else (arrays, raw bytes, a bad length)."""
-    out: list = []
-    push = out.append
-    for _ in range(n):
-        if pos >= end:
-            return None
-        code = data[pos]
-        pos += 1
-        if code == 83:  # S
-            if pos + 4 > end:
-                return None
-            (length,) = _U32(data, pos)
-            pos += 4
-            raw = data[pos:pos + length]
-            pos += length
-            text = strings.get(raw)
-            if text is None:
-                text = _text(raw)
-                if length < 64:
-                    strings[raw] = text
-            push(text)
-        elif code == 68:  # D
-            if pos + 8 > end:
-                return None
-            push(_F64(data, pos)[0])
-            pos += 8
-        elif code == 73:  # I
-            if pos + 4 > end:
-                return None
-            push(_I32(data, pos)[0])
-            pos += 4
-        elif code == 76:  # L
-            if pos + 8 > end:
-                return None
-            push(_I64(data, pos)[0])
-            pos += 8
-        else:
-            return None
-    return out if pos == end else None
-
-
 _BULK = {"Objects": read_objects, "Connections": read_connections}
 
 
@@ -514,11 +377,3 @@ def _first_id(data: bytes, pos: int) -> int | str | None:
         (length,) = _U32(data, pos + 1)
         return _text(data[pos + 5:pos + 5 + length])
     return None
-
-
-def _text(raw: bytes) -> str:
-    """A string property; object names ``Name\\0\\1Class`` become ``Class::Name``."""
-    if b"\x00\x01" in raw:
-        obj, cls = raw.split(b"\x00\x01", 1)
-        return f"{cls.decode('utf-8', 'replace')}::{obj.decode('utf-8', 'replace')}"
-    return raw.decode("utf-8", "replace")
