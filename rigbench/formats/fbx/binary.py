@@ -325,7 +325,7 @@ class _Parser(LazyReads):
                     self.merge_skipped()
                     self._records(props_end, rec_end, depth + 1, children,
                                   name if top else top_name, False)
-            append(LazyFbxNode(name, props, children) if has_array
+            append(LazyFbxNode(name, props, children, True) if has_array
                    else FbxNode(name, props, children))
             pos = rec_end
         if single:

@@ -83,6 +83,14 @@ class LazyFbxNode(FbxNode):
     only ever see the types the module docstring lists.
     """
 
+    def __init__(self, name: str, props: list, children: list[FbxNode], lazy: bool | None = None) -> None:
+        """``lazy``: whether ``props`` holds a ``LazyArray`` (looked up when None)."""
+        self.name = name
+        self.children = children
+        state = self.__dict__
+        state["props"] = props
+        state["_lazy"] = any(isinstance(p, LazyArray) for p in props) if lazy is None else lazy
+
     @property
     def props(self) -> list:
         props = self.__dict__["props"]
