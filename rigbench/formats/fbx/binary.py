@@ -13,6 +13,13 @@ float64, ``L`` int64, ``S`` string, ``R`` raw bytes; ``f d l i b`` typed
 arrays (``count, encoding, byteLength``; encoding 1 is zlib). Arrays are
 kept undecoded (``LazyArray``) until a reader touches the record's props.
 
+Speed (the reader keeps a few hundred of an animated file's many thousand
+records): ``sections.py`` reads ``Objects`` and ``Connections`` in bulk,
+dropping animation objects and their links there; each kept object parses
+its own records on first read (``DeferredFbxNode``), and ``lazy.py`` builds
+the common objects and picks wanted ``Properties70`` entries without the
+generic record loop.
+
 Every inconsistency raises ``CorruptFileError(None, reason)``; lengths are
 checked against the bytes that are really there before anything is sliced,
 allocated or inflated, and nesting depth is capped.
@@ -24,11 +31,15 @@ import gc
 import struct
 import zlib
 from collections.abc import Collection
+from functools import partial
 
 import numpy as np
 
 from ...errors import CorruptFileError
-from .nodes import FbxDocument, FbxNode, LazyArray, LazyFbxNode
+from .lazy import LazyReads
+from .lazy import decode_text as _text
+from .nodes import DeferredFbxNode, FbxDocument, FbxNode, LazyArray, LazyFbxNode
+from .sections import read_connections, read_objects, skip_table
 
 __all__ = ["MAGIC", "MAX_DEPTH", "is_binary_fbx", "parse_binary"]
 
@@ -54,6 +65,7 @@ _CONNECTION = struct.Struct("<BI2sBqBq").unpack_from
 _I16 = struct.Struct("<h").unpack_from
 _I32 = struct.Struct("<i").unpack_from
 _U32 = struct.Struct("<I").unpack_from
+_U64 = struct.Struct("<Q").unpack_from
 _I64 = struct.Struct("<q").unpack_from
 _F32 = struct.Struct("<f").unpack_from
 _F64 = struct.Struct("<d").unpack_from
@@ -75,8 +87,11 @@ def parse_binary(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) 
     connections (``C`` / 6.x ``Connect``) from or to a skipped record directly
     under ``Objects`` are left out too.
     ``lazy``: keep arrays compressed until their record's props are read
-    (a corrupt zlib stream then raises ``CorruptFileError`` at that read);
-    ``lazy=False`` decodes and checks every array now.
+    (a corrupt zlib stream then raises ``CorruptFileError`` at that read),
+    and parse the records inside each object under ``Objects`` on their
+    first read (``DeferredFbxNode``; the object's own header and extent are
+    checked now, a corrupt record inside raises at that read);
+    ``lazy=False`` decodes and checks everything now.
     Returns an ``FbxDocument`` whose root's children are the top-level
     records; ``version`` is ``FBXHeaderExtension/FBXVersion`` when present
     (3ds Max 7 writes 3000 in the header of its 5000 files), else the header's.
@@ -98,9 +113,6 @@ def parse_binary(data: bytes, *, skip: Collection[str] = (), lazy: bool = True) 
     gc.disable()
     try:
         parser.records(_HEADER_LEN, len(data), 0, root.children, None)
-    except (struct.error, IndexError) as err:
-        # A length read past the end of the bytes: the record runs off the file.
-        raise CorruptFileError(None, f"truncated binary FBX record ({err})") from err
     finally:
         if gc_was_on:
             gc.enable()
@@ -119,6 +131,8 @@ def _decode_array(data: bytes, start: int, count: int, encoding: int, nbytes: in
                   dtype: np.dtype) -> np.ndarray:
     """One typed array property -> writable 1-D array of ``count`` items."""
     want = count * dtype.itemsize
+    if encoding == 0 and nbytes == want:  # raw: one copy straight out of the file bytes
+        return np.frombuffer(data, dtype, count, start).copy()
     raw = data[start:start + nbytes]
     if encoding == 1:
         inflater = zlib.decompressobj()
@@ -135,7 +149,7 @@ def _decode_array(data: bytes, start: int, count: int, encoding: int, nbytes: in
     return np.frombuffer(bytearray(raw), dtype)
 
 
-class _Parser:
+class _Parser(LazyReads):
     """The state of one parse: the bytes, the options and the string caches."""
 
     def __init__(self, data: bytes, wide: bool, skip: frozenset[str], lazy: bool) -> None:
@@ -143,7 +157,12 @@ class _Parser:
         self.head = _HEAD64 if wide else _HEAD32
         self.head_len = 25 if wide else 13
         self.skip = skip
+        self.skip_raw = frozenset(n.encode("latin-1") for n in skip)
+        self.skip_table = skip_table(self.skip_raw)
         self.lazy = lazy
+        self.first_field = _U64 if wide else _U32  # endOffset alone (sections.py)
+        self.array_view = np.frombuffer(data, np.uint8)
+        self.text = _text
         # Record names and short strings repeat thousands of times ("P",
         # "Lcl Translation", "OO"); decoding each once is a measurable win.
         self.names: dict[bytes, str] = {}
@@ -151,21 +170,44 @@ class _Parser:
         # Ids (7.x) or names (6.x) of skipped Objects: their connections are
         # dropped too, which spares building ~3 records per animated bone.
         self.skipped_ids: set[int | str] = set()
+        # More of them, int ids found in bulk (sections.py); merge_skipped() moves them into the set.
+        self.skipped_longs: list[np.ndarray] = []
 
-    def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None) -> int:
+    def records(self, pos: int, end: int, depth: int, out: list, top_name: str | None,
+                single: bool = False) -> int:
         """Append the records in ``[pos, end)`` to ``out``, up to a null record.
 
         ``top_name``: the name of the top-level record these are under (None
         for the top level itself). Returns the position after the null
-        record. This loop is the parser's hot path (one pass per record),
-        hence the inlined property decoding.
+        record. ``single``: ``[pos, end)`` is exactly one record, with no
+        null record after it. Raises ``CorruptFileError``.
         """
+        try:
+            return self._records(pos, end, depth, out, top_name, single)
+        except (struct.error, IndexError) as err:
+            # A length read past the end of the bytes: the record runs off the file.
+            raise CorruptFileError(None, f"truncated binary FBX record ({err})") from err
+
+    def subtree(self, pos: int, end: int, depth: int, top_name: str) -> list[FbxNode]:
+        """The records in ``[pos, end)`` (a deferred object's children)."""
+        out: list[FbxNode] = []
+        self.records(pos, end, depth, out, top_name)
+        return out
+
+    def _records(self, pos: int, end: int, depth: int, out: list, top_name: str | None, single: bool) -> int:
+        """``records`` without the error translation. This loop is the parser's
+        hot path (one pass per record), hence the inlined property decoding."""
         if depth > MAX_DEPTH:
             raise CorruptFileError(None, f"records nested deeper than {MAX_DEPTH} at byte {pos}")
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip
+        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
         names, strings, lazy = self.names, self.strings, self.lazy
         skipped = self.skipped_ids
         top = top_name is None
+        # Objects' own children: their ids mark skipped objects; theirs and
+        # Definitions' own children parse their records on first read when lazy.
+        objects = top_name == "Objects" and depth == 1
+        inside = lazy and (top_name == "Objects" or top_name == "Definitions")
+        defer = inside and depth == 1
         append = out.append
         while pos < end:
             if pos + head_len > end:
@@ -187,14 +229,14 @@ class _Parser:
                     None, f"record at byte {name_at - head_len} ends at {rec_end}, "
                     f"outside its parent (ends {end})")
             raw_name = data[name_at:pos]
+            if raw_name in skip:  # latin-1 names: the same test as on the decoded name
+                if objects and n_props and props_len >= 9:
+                    skipped.add(_I64(data, pos + 1)[0] if data[pos] == 76 else _first_id(data, pos))
+                pos = rec_end
+                continue
             name = names.get(raw_name)
             if name is None:
                 name = names[raw_name] = raw_name.decode("latin-1")
-            if name in skip:
-                if top_name == "Objects" and n_props and props_len >= 9:
-                    self.skipped_ids.add(_first_id(data, pos))
-                pos = rec_end
-                continue
             if n_props > props_len:  # each property takes at least 2 bytes
                 raise CorruptFileError(None, f"{n_props} properties in {props_len} bytes")
             has_array = False
@@ -266,16 +308,41 @@ class _Parser:
                     and (props[1] in skipped or props[2] in skipped)):
                 pos = rec_end  # a 6.x connection of a skipped object
                 continue
+            if defer and props_end < rec_end and not has_array:
+                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name),
+                                       partial(self.object_select, props_end, rec_end, depth + 1, top_name)))
+                pos = rec_end
+                continue
+            if inside and name == "Properties70" and props_end < rec_end and not has_array:
+                append(DeferredFbxNode(name, props, partial(self.subtree, props_end, rec_end, depth + 1, top_name),
+                                       partial(self.select, props_end, rec_end, depth + 1, top_name)))
+                pos = rec_end
+                continue
             children: list[FbxNode] = []
             if props_end < rec_end:
-                self.records(props_end, rec_end, depth + 1, children,
-                             name if top else top_name)
-            append(LazyFbxNode(name, props, children) if has_array
+                bulk = _BULK.get(name) if top else None
+                if bulk is None or not bulk(self, props_end, rec_end, depth + 1, children):
+                    self.merge_skipped()
+                    self._records(props_end, rec_end, depth + 1, children,
+                                  name if top else top_name, False)
+            append(LazyFbxNode(name, props, children, True) if has_array
                    else FbxNode(name, props, children))
             pos = rec_end
+        if single:
+            return pos
         if top:  # every writer closes the top level with a null record
             raise CorruptFileError(None, "truncated binary FBX: no end of the top-level records")
         raise CorruptFileError(None, f"records overrun their parent (ends {end})")
+
+    def merge_skipped(self) -> None:
+        """Move the ids found in bulk into ``skipped_ids`` (before the record loop tests connections)."""
+        for ids in self.skipped_longs:
+            self.skipped_ids.update(ids.tolist())
+        self.skipped_longs.clear()
+
+    def first_id(self, pos: int) -> int | str | None:
+        """The first property of the record whose props start at ``pos`` (see ``_first_id``)."""
+        return _first_id(self.data, pos)
 
     def array(self, code: int, pos: int, end: int, lazy: bool) -> tuple[object, int]:
         """The typed array property whose header starts at ``pos``; and the position after it."""
@@ -298,6 +365,9 @@ class _Parser:
         return prop, pos + nbytes
 
 
+_BULK = {"Objects": read_objects, "Connections": read_connections}
+
+
 def _first_id(data: bytes, pos: int) -> int | str | None:
     """The first property (an object's id, or its name in 6.x) of the record whose props start at ``pos``."""
     code = data[pos]
@@ -307,11 +377,3 @@ def _first_id(data: bytes, pos: int) -> int | str | None:
         (length,) = _U32(data, pos + 1)
         return _text(data[pos + 5:pos + 5 + length])
     return None
-
-
-def _text(raw: bytes) -> str:
-    """A string property; object names ``Name\\0\\1Class`` become ``Class::Name``."""
-    if b"\x00\x01" in raw:
-        obj, cls = raw.split(b"\x00\x01", 1)
-        return f"{cls.decode('utf-8', 'replace')}::{obj.decode('utf-8', 'replace')}"
-    return raw.decode("utf-8", "replace")

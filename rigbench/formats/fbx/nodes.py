@@ -14,12 +14,12 @@ of typed properties and a list of children. Both parsers produce the same
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FbxDocument", "FbxNode", "LazyArray", "LazyFbxNode"]
+__all__ = ["DeferredFbxNode", "FbxDocument", "FbxNode", "LazyArray", "LazyFbxNode"]
 
 
 @dataclass(eq=False)
@@ -83,6 +83,14 @@ class LazyFbxNode(FbxNode):
     only ever see the types the module docstring lists.
     """
 
+    def __init__(self, name: str, props: list, children: list[FbxNode], lazy: bool | None = None) -> None:
+        """``lazy``: whether ``props`` holds a ``LazyArray`` (looked up when None)."""
+        self.name = name
+        self.children = children
+        state = self.__dict__
+        state["props"] = props
+        state["_lazy"] = any(isinstance(p, LazyArray) for p in props) if lazy is None else lazy
+
     @property
     def props(self) -> list:
         props = self.__dict__["props"]
@@ -95,6 +103,48 @@ class LazyFbxNode(FbxNode):
     def props(self, value: list) -> None:
         self.__dict__["props"] = value
         self.__dict__["_lazy"] = any(isinstance(p, LazyArray) for p in value)
+
+
+class DeferredFbxNode(FbxNode):
+    """An ``FbxNode`` whose children are parsed on their first read.
+
+    The binary parser makes one of these for each object under ``Objects``:
+    a reader looks inside a fraction of them (a Model's properties, a
+    cluster's arrays) and never inside the rest (NodeAttributes, Skin
+    deformers, unskinned geometry). ``parse()`` returns the children and may
+    raise ``CorruptFileError``; a failed parse raises again on the next read.
+    ``select(names)`` gives the ``Properties70`` records (``P``) a reader
+    asks for without parsing the others: for a ``Properties70`` block its
+    own children, for an object the records of its ``Properties70``
+    children (its other children unread).
+    """
+
+    def __init__(self, name: str, props: list, parse, select=None) -> None:
+        self.name = name
+        self.props = props
+        self.__dict__["_parse"] = parse
+        self.__dict__["_select"] = select
+
+    def select(self, names: Collection[str]) -> list[FbxNode] | None:
+        """The ``Properties70`` records (see the class docstring) whose first property is a string
+        in ``names``, in file order; None where that shortcut does not apply (read ``children``)."""
+        state = self.__dict__
+        if "children" in state or state["_select"] is None:
+            return None
+        return state["_select"](names)
+
+    @property
+    def children(self) -> list[FbxNode]:
+        state = self.__dict__
+        children = state.get("children")
+        if children is None:
+            children = state["children"] = state["_parse"]()
+            del state["_parse"]
+        return children
+
+    @children.setter
+    def children(self, value: list[FbxNode]) -> None:
+        self.__dict__["children"] = value
 
 
 @dataclass(eq=False)

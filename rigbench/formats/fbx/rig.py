@@ -24,9 +24,9 @@ import numpy as np
 
 from ...errors import CorruptFileError, CyclicHierarchyError, EmptyAssetError
 from ...skeleton import topological_order
-from .geometry import cluster_arrays, mesh_arrays
+from .geometry import cluster_arrays, clusters_arrays, mesh_arrays
 from .scene import FbxObject, FbxScene, node_transform
-from .transform import geometric_matrix, local_matrices, matrix_from_fbx, world_matrices
+from .transform import geometric_matrix, local_matrices, world_matrices
 
 __all__ = ["BONE_TYPES", "Rig", "build_rig"]
 
@@ -131,22 +131,31 @@ def _skins(scene: FbxScene, warnings: list[str]) -> list[_Skin]:
         if len(models) > 1:
             warnings.append(f"skinned mesh {label!r} instanced by {len(models)} models: used once")
         vertices, faces = mesh_arrays(geom.node, f"mesh {label!r}")
-        clusters = []
+        linked: list[tuple[FbxObject, int | str, str]] = []  # cluster, bone, its name in errors
         for c in scene.sources(skin.key, "Deformer"):
             if c.subtype != "Cluster":
                 continue
             what = f"skin cluster {c.name!r}" if c.name else f"skin cluster {c.key!r}"
             for k in scene.children.get(c.key, ()):
                 if k not in scene.objects:
+                    _cluster_list(linked, len(vertices), one_by_one=True)  # an earlier cluster's error comes first
                     raise CorruptFileError(None, f"{what} links missing node {k!r}")
             bones = scene.sources(c.key, "Model")
             if not bones:
                 warnings.append(f"{what} links no bone: its weights dropped")
                 continue
-            idx, w, link, transform = cluster_arrays(c.node, len(vertices), what)
-            clusters.append(_Cluster(c, bones[0].key, idx, w, link, transform))
-        out.append(_Skin(geom, models, label, vertices, faces, clusters))
+            linked.append((c, bones[0].key, what))
+        out.append(_Skin(geom, models, label, vertices, faces, _cluster_list(linked, len(vertices))))
     return out
+
+
+def _cluster_list(linked: list[tuple[FbxObject, int | str, str]], n_vertices: int,
+                  one_by_one: bool = False) -> list[_Cluster]:
+    """The clusters' arrays, checked together (or one by one, as ``cluster_arrays`` raises for the first bad one)."""
+    arrays = None if one_by_one else clusters_arrays([c.node for c, _, _ in linked], n_vertices)
+    if arrays is None:
+        arrays = [cluster_arrays(c.node, n_vertices, what) for c, _, what in linked]
+    return [_Cluster(c, bone, *a) for (c, bone, _), a in zip(linked, arrays, strict=True)]
 
 
 def _pose_binds(scene: FbxScene, link_bind: dict, extent: float) -> dict:
@@ -155,14 +164,23 @@ def _pose_binds(scene: FbxScene, link_bind: dict, extent: float) -> dict:
     for pose in scene.objects.values():
         if pose.cls != "Pose" or pose.subtype != "BindPose":
             continue
-        mats = {}
+        keys, values = [], []
         for pn in pose.node.find_all("PoseNode"):
             node, matrix = pn.find("Node"), pn.child_array("Matrix")
             if node is None or not node.props or matrix is None or matrix.size != 16:
                 continue
-            if np.isfinite(matrix).all():
-                mats[node.props[0]] = matrix_from_fbx(matrix)
-        agree = all(np.abs(m - link_bind[k]).max() <= _AGREE * extent for k, m in mats.items() if k in link_bind)
+            keys.append(node.props[0])
+            values.append(matrix)
+        if not keys:
+            continue
+        stacked = np.stack(values)  # (P, 16) column-major FBX matrices, checked and turned together
+        finite = np.isfinite(stacked).all(axis=1).tolist()
+        turned = stacked.reshape(-1, 4, 4).transpose(0, 2, 1)
+        mats = {k: turned[i] for i, k in enumerate(keys) if finite[i]}
+        linked = [k for k in mats if k in link_bind]
+        agree = not linked or bool(
+            np.abs(np.stack([mats[k] for k in linked]) - np.stack([link_bind[k] for k in linked])).max()
+            <= _AGREE * extent)
         if agree:
             for k, m in mats.items():
                 out.setdefault(k, m)
