@@ -264,6 +264,11 @@ def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return np.clip(num / np.where(den != 0, den, 1.0), 0.0, 1.0)
 
 
+# Points x vertices up to which the KD-tree fallback tries every vertex instead (no scipy import, no tree
+# build: a few leaves outside a mesh of ~10k vertices cost well under a millisecond).
+BRUTE_FORCE_PAIRS = 4_000_000
+
+
 def points_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                             within: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Distance from each point to the triangle surface, and the nearest face.
@@ -333,6 +338,8 @@ def _kdtree_surface_distance(points: np.ndarray, v: np.ndarray, f: np.ndarray,
     used = np.unique(f)
     tri = v[f]
     edge = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max())
+    if len(points) * len(used) <= BRUTE_FORCE_PAIRS:
+        return _brute_surface_distance(points, v[used], used, f, tri, edge, within)
     from scipy.spatial import cKDTree
 
     tree = cKDTree(v[used])
@@ -352,6 +359,37 @@ def _kdtree_surface_distance(points: np.ndarray, v: np.ndarray, f: np.ndarray,
         lo, n = starts[verts], starts[verts + 1] - starts[verts]
         idx = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
         cand = np.unique(flat_f[idx])
+        d = point_triangle_distance(points[i][None], tri[cand, 0], tri[cand, 1], tri[cand, 2])
+        k = int(np.argmin(d))
+        out[i], face[i] = float(d[k]), int(cand[k])
+    return out, face
+
+
+def _brute_surface_distance(points: np.ndarray, uv: np.ndarray, used: np.ndarray, f: np.ndarray, tri: np.ndarray,
+                            edge: float, within: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``_kdtree_surface_distance`` for a few points, with every vertex tried instead of a KD-tree.
+
+    The same floats: the nearest vertex distance is the square root of the
+    squared differences summed in axis order, as the KD-tree computes it, and
+    the candidate vertices are a superset of its ball query (a hair wider),
+    which changes nothing since only the nearest triangle counts (ties to
+    the lower face index either way). No scipy import (~0.4 s) for the
+    handful of leaves most runs send here.
+    """
+    out = np.full(len(points), np.inf)
+    face = np.full(len(points), -1, np.int64)
+    cols = [uv[:, k] for k in range(3)]
+    for i, p in enumerate(points.tolist()):
+        d2 = (cols[0] - p[0]) ** 2
+        d2 += (cols[1] - p[1]) ** 2
+        d2 += (cols[2] - p[2]) ** 2
+        nearest = float(np.sqrt(d2.min()))
+        out[i] = max(nearest - edge, 0.0)  # any surface point is within one edge length of a vertex
+        r = (nearest if within is None else min(nearest, within)) + edge
+        verts = used[d2 <= (r * (1 + 1e-9)) ** 2]
+        if not len(verts):
+            continue  # every vertex is beyond within + edge: the lower bound exceeds within
+        cand = np.flatnonzero(np.isin(f, verts).any(axis=1))
         d = point_triangle_distance(points[i][None], tri[cand, 0], tri[cand, 1], tri[cand, 2])
         k = int(np.argmin(d))
         out[i], face[i] = float(d[k]), int(cand[k])

@@ -41,8 +41,9 @@ FORMAT_PRELOAD = {
     "collada": ("rigbench.formats.collada",),
 }
 # scipy (~0.3 s of CPU in the fork server) serves only the containment filter's surface-distance
-# query, which few assets reach (none of 20 corpus FBX/GLB files): a run of fewer inputs than this
-# leaves it to the first worker that needs it.
+# query on big meshes (a few points on a small mesh try every vertex instead: curation.mesh
+# BRUTE_FORCE_PAIRS), which few assets reach: a run of fewer inputs than this leaves it to the
+# first worker that needs it.
 SCIPY_MIN_INPUTS = 64
 # Suffix -> format, for the early start's quick look at RAW (formats/reading.py's table decides the run).
 _SUFFIX = {".glb": "gltf", ".gltf": "gltf", ".vrm": "gltf", ".fbx": "fbx", ".usd": "usd", ".usda": "usd",

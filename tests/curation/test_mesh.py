@@ -68,9 +68,10 @@ def test_surface_distance_with_tolerance_and_exact():
     assert tol[0] == pytest.approx(0.5) and tol[1] > 0.6 and tol[2] == pytest.approx(np.hypot(0.4, 0.4))
 
 
-def test_box_prefilter_matches_the_kdtree_path():
+def test_box_prefilter_matches_the_kdtree_path(monkeypatch):
     # Within the tolerance, the face-box prefilter must give the KD-tree's floats and faces exactly
     # (the containment verdicts and the distances in their details must not move).
+    from rigbench.curation import mesh
     from rigbench.curation.mesh import _kdtree_surface_distance
 
     rng = np.random.default_rng(7)
@@ -82,10 +83,31 @@ def test_box_prefilter_matches_the_kdtree_path():
         pts = np.concatenate([v[rng.integers(0, nv, 5)], rng.normal(size=(15, 3)) * 1.5])
         within = float(rng.choice([0.05, 0.3, 1.0]))
         got = points_surface_distance(pts, v, f, within=within)
+        monkeypatch.setattr(mesh, "BRUTE_FORCE_PAIRS", 0)  # the KD-tree itself
         want = _kdtree_surface_distance(pts, v, f, within)
+        monkeypatch.undo()
         assert (want[0] <= within).any() and (want[0] > within).any()
         # Points beyond the tolerance go to the KD-tree path themselves: the lower bounds match too.
         assert got[0].tobytes() == want[0].tobytes() and np.array_equal(got[1], want[1]), trial
+
+
+
+@pytest.mark.parametrize("within", [None, 0.02, 0.5])
+def test_brute_force_fallback_is_the_kdtree_bit_for_bit(monkeypatch, within):
+    # A few points on a small mesh try every vertex (no scipy import): the same floats and faces.
+    from rigbench.curation import mesh
+
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        nv = int(rng.integers(4, 2000))
+        v = rng.normal(size=(nv, 3)) * rng.uniform(0.1, 10)
+        f = rng.integers(0, nv, (int(rng.integers(1, 3000)), 3))
+        pts = rng.normal(size=(int(rng.integers(1, 25)), 3)) * rng.uniform(0.1, 20)
+        brute = mesh._kdtree_surface_distance(pts, v, f, within)
+        monkeypatch.setattr(mesh, "BRUTE_FORCE_PAIRS", 0)
+        tree = mesh._kdtree_surface_distance(pts, v, f, within)
+        monkeypatch.undo()
+        assert brute[0].tobytes() == tree[0].tobytes() and np.array_equal(brute[1], tree[1]), trial
 
 
 def test_vertex_areas_sum_to_surface_area():
