@@ -40,6 +40,13 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _frozen_copy(a: np.ndarray, dtype: type) -> np.ndarray:
+    """``a`` as a fresh read-only C array of ``dtype`` (one copy: ``astype`` then ``_frozen`` would make two)."""
+    out = np.asarray(a).astype(dtype, order="C")
+    out.flags.writeable = False
+    return out
+
+
 def topological_order(parents: np.ndarray) -> np.ndarray:
     """Order joints so that every parent comes before its children.
 
@@ -178,16 +185,15 @@ class SkinWeights:
     weight: np.ndarray
 
     def __post_init__(self) -> None:
-        v = np.asarray(self.vertex).astype(np.int32)
-        j = np.asarray(self.joint).astype(np.int32)
-        w = np.asarray(self.weight).astype(np.float32)
+        v, j = _frozen_copy(self.vertex, np.int32), _frozen_copy(self.joint, np.int32)
+        w = _frozen_copy(self.weight, np.float32)
         if not (v.shape == j.shape == w.shape) or v.ndim != 1:
             raise InvalidSkeletonError(None, f"skin arrays differ in shape: {v.shape} {j.shape} {w.shape}")
         if not np.isfinite(w).all():
             raise NonFiniteError(None, "skin weights contain non-finite values")
-        object.__setattr__(self, "vertex", _frozen(v))
-        object.__setattr__(self, "joint", _frozen(j))
-        object.__setattr__(self, "weight", _frozen(w))
+        object.__setattr__(self, "vertex", v)
+        object.__setattr__(self, "joint", j)
+        object.__setattr__(self, "weight", w)
 
     @classmethod
     def from_dense_pairs(cls, indices: np.ndarray, weights: np.ndarray) -> SkinWeights:
@@ -221,8 +227,7 @@ class Normalization:
 
     @classmethod
     def of_points(cls, points: np.ndarray) -> Normalization:
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        lo, hi = points.min(0), points.max(0)
+        lo, hi = _box(np.asarray(points, dtype=np.float64).reshape(-1, 3))
         scale = float((hi - lo).max())
         # A single point (or all coincident) has no extent: keep unit scale
         # rather than divide by zero.
@@ -233,6 +238,15 @@ class Normalization:
 
     def invert(self, points: np.ndarray) -> np.ndarray:
         return np.asarray(points, np.float64) * self.scale + np.asarray(self.center)
+
+
+def _box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) corners of (N, 3) points, one coordinate at a time.
+
+    The same floats as ``min(axis=0)``, which over (N, 3) runs about ten
+    times slower (a tenth of a GLB's load went there).
+    """
+    return (np.array([points[:, k].min() for k in range(3)]), np.array([points[:, k].max() for k in range(3)]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,7 +302,7 @@ class RiggedAsset:
             if self.skin.joint.max() >= self.skeleton.n_joints or self.skin.joint.min() < 0:
                 raise InvalidSkeletonError(self.source, "skin weight joint index out of range")
         object.__setattr__(self, "vertices", _frozen(v))
-        object.__setattr__(self, "faces", _frozen(f.astype(np.int32)))
+        object.__setattr__(self, "faces", _frozen_copy(f, np.int32))
         object.__setattr__(self, "warnings", tuple(self.warnings))
         object.__setattr__(self, "label_hints", tuple((str(n), str(c), str(s)) for n, c, s in self.label_hints))
         if self.normalization is None:
@@ -298,8 +312,7 @@ class RiggedAsset:
     @property
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
         """(min, max) corners of the mesh (of the joints when there is no mesh)."""
-        pts = self.vertices if len(self.vertices) else self.skeleton.joints
-        return pts.min(0), pts.max(0)
+        return _box(self.vertices if len(self.vertices) else self.skeleton.joints)
 
     def normalized(self) -> RiggedAsset:
         """This asset in the normalized frame (bbox centred, longest side 1)."""

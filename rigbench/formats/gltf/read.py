@@ -337,13 +337,7 @@ def _asset(path: Path, asset_id: str, doc: Document, nodes: list, parents: np.nd
 
 
 def _normalization(vertices: np.ndarray) -> Normalization | None:
-    """``Normalization.of_points(vertices)`` (None without vertices: the asset then uses its joints).
-
-    The bounding box is taken one coordinate at a time: ``min(axis=0)`` over
-    (V, 3) float64 runs ten times slower (about a tenth of a GLB's load).
-    """
+    """``Normalization.of_points(vertices)`` (None without vertices: the asset then uses its joints)."""
     if not len(vertices) or not np.isfinite(vertices).all():
         return None  # (non-finite: RiggedAsset refuses the mesh before it needs one)
-    lo = [vertices[:, k].min() for k in range(3)]
-    hi = [vertices[:, k].max() for k in range(3)]
-    return Normalization.of_points(np.array([lo, hi]))
+    return Normalization.of_points(vertices)
