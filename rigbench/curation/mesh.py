@@ -40,9 +40,9 @@ def weld_vertices(vertices: np.ndarray, tol: float) -> np.ndarray:
         return np.zeros(0, np.int64)
     keys = np.floor(v / max(tol, np.finfo(float).tiny) + 0.5)
     # Per-column reductions: an axis-0 reduction of an (V, 3) array runs ~6x slower.
-    kmin = [keys[:, k].min() for k in range(3)]
-    dims = [keys[:, k].max() - kmin[k] + 1 for k in range(3)]
-    if float(np.prod(dims)) < 2.0**62:
+    kmin = [float(keys[:, k].min()) for k in range(3)]
+    dims = [float(keys[:, k].max()) - kmin[k] + 1 for k in range(3)]
+    if dims[0] * dims[1] * dims[2] < 2.0**62:  # np.prod's product, in Python floats (np.prod of a list is slow)
         # One int64 per vertex: a 1-D sort is ~20x faster than unique(axis=0).
         # Column by column: broadcasting a (3,) row over (V, 3) runs a 3-long inner loop per vertex.
         k0, k1, k2 = ((keys[:, c] - kmin[c]).astype(np.int64) for c in range(3))
@@ -112,7 +112,7 @@ def _edge_components(n: int, u: np.ndarray, v: np.ndarray, max_rounds: int = 64)
         np.minimum.at(lab, np.maximum(lu, lv), np.minimum(lu, lv))
         while True:
             nxt = lab[lab]
-            if np.array_equal(nxt, lab):
+            if (nxt == lab).all():  # np.array_equal without its argument checks
                 break
             lab = nxt
     # scipy is imported where it is used: importing it is ~0.3 s that `rigbench --help`, the
@@ -155,7 +155,7 @@ def component_bboxes(vertices: np.ndarray, comp: np.ndarray, n: int) -> tuple[np
         return lo, hi
     order = keep[np.argsort(comp[keep], kind="stable")]
     c = comp[order]
-    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    starts = np.flatnonzero(np.concatenate(([True], c[1:] != c[:-1])))  # np.r_'s index tricks cost more
     for k in range(3):  # per column: an axis-0 reduceat over (V, 3) runs a 3-long inner loop per row
         col = v[order, k]
         lo[c[starts], k] = np.minimum.reduceat(col, starts)

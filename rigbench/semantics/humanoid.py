@@ -59,7 +59,7 @@ def _arm(tree: Tree, top: int, lat: np.ndarray, fwd: np.ndarray) -> dict[int, st
         rest = before
     if rest:
         line = tree.p[rest + ([hand] if hand is not None else [])]
-        d = np.r_[0, np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))]
+        d = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))))
         total = d[-1] if d[-1] > 0 else 1.0
         for i, k in enumerate(rest):
             out[k] = "upper_arm" if (i == 0 or d[i] < 0.45 * total) else "lower_arm"

@@ -50,8 +50,9 @@ def check_finite(joints: np.ndarray, vertices: np.ndarray, skin_weight: np.ndarr
     bad = []
     j = np.asarray(joints, np.float64).reshape(-1, 3)
     v = np.asarray(vertices, np.float64).reshape(-1, 3)
-    nj = int((~np.isfinite(j).all(axis=1)).sum())
-    nv = int((~np.isfinite(v).all(axis=1)).sum())
+    # The whole-array test first: the per-row counts (an axis reduction, ~5x slower) only when it fails.
+    nj = 0 if np.isfinite(j).all() else int((~np.isfinite(j).all(axis=1)).sum())
+    nv = 0 if np.isfinite(v).all() else int((~np.isfinite(v).all(axis=1)).sum())
     nw = 0 if skin_weight is None else int((~np.isfinite(np.asarray(skin_weight, np.float64))).sum())
     for count, what in ((nj, "joints"), (nv, "vertices"), (nw, "skin weights")):
         if count:

@@ -114,15 +114,16 @@ def leaf_components(
     joint_of, comp_of = uniq // n_comp, uniq % n_comp
     # Best component per joint: sort by (joint, -mass, comp) and take the first.
     order = np.lexsort((comp_of, -mass, joint_of))
+    joint_sorted = joint_of[order]
     first = np.ones(len(order), bool)
-    first[1:] = joint_of[order][1:] != joint_of[order][:-1]
-    best = dict(zip(joint_of[order][first].tolist(), comp_of[order][first].tolist(), strict=True))
+    first[1:] = joint_sorted[1:] != joint_sorted[:-1]
+    best = dict(zip(joint_sorted[first].tolist(), comp_of[order[first]].tolist(), strict=True))
     total = np.bincount(joint_of, weights=mass)
     # Each joint's parts at once: ``uniq`` is sorted by (joint, comp), so a
     # joint's entries are one run with its components ascending.
     member = mass >= share * total[joint_of]
     member[order[first]] = True  # the best part always counts
-    starts = np.flatnonzero(np.r_[True, joint_of[1:] != joint_of[:-1]])
+    starts = np.flatnonzero(np.concatenate(([True], joint_of[1:] != joint_of[:-1])))
     run_of = dict(zip(joint_of[starts].tolist(), zip(starts.tolist(), [*starts[1:].tolist(), len(uniq)]),
                       strict=True))
     chain_l, parents_l = chain.tolist(), np.asarray(parents).tolist()
