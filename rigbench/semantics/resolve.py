@@ -34,7 +34,7 @@ import numpy as np
 from ..resources import taxonomy
 from ..skeleton import Skeleton
 from .names import normalize_name
-from .tree import Tree, lateral_axes
+from .tree import Tree, lateral_axes, median
 
 __all__ = ["resolve_humanoid"]
 
@@ -83,7 +83,7 @@ def _two_arms(skeleton: Skeleton, tree: Tree, out: list[str], signal: list[str],
         return
     joints = tree.p
     lat_axis, _, sign = lateral_axes(joints, True)
-    centre = float(np.median(joints[:, lat_axis]))
+    centre = float(median(joints[:, lat_axis]))
 
     def side(k: int) -> str:
         named = normalize_name(skeleton.names[k]).side

@@ -17,7 +17,7 @@ import numpy as np
 
 from .animal import animal_classes, prop_classes
 from .humanoid import humanoid_classes
-from .tree import Tree, ground_legs, lateral_axes, longest_path, symmetry_axis
+from .tree import Tree, ground_legs, lateral_axes, longest_path, median, symmetry_axis
 
 __all__ = ["body_plan", "is_biped", "structural_classes"]
 
@@ -29,7 +29,7 @@ def is_biped(joints: np.ndarray, tree: Tree, lat_axis: int, fwd_axis: int, sign:
     joints: (J, 3); the axes as ``lateral_axes(joints, True, symmetry_axis(joints))`` returns them.
     """
     parents = tree.parents
-    lat = sign * (joints[:, lat_axis] - np.median(joints[:, lat_axis]))
+    lat = sign * (joints[:, lat_axis] - median(joints[:, lat_axis]))
     hum = humanoid_classes(tree, lat, joints[:, fwd_axis])
     y = joints[:, 1]
     height = max(float(np.ptp(y)), 1e-9)
@@ -57,7 +57,7 @@ def body_plan(joints: np.ndarray, parents: np.ndarray) -> dict[str, int]:
         allowed[tree.subtree(top)] = False
     path = set(longest_path(tree, allowed, np.eye(3)[2 - lat_axis] + [0, 0.5, 0]))
     lat_axis, _, _ = lateral_axes(joints, False, sym)
-    latq = joints[:, lat_axis] - np.median(joints[:, lat_axis])
+    latq = joints[:, lat_axis] - median(joints[:, lat_axis])
     extent = max(float(np.ptp(joints, axis=0).max()), 1e-9)
     wide = sum(1 for k in range(1, len(parents)) if allowed[k] and k not in path and tree.parents[k] in path
                and max(abs(latq[j]) for j in tree.subtree(k)) > 0.25 * extent)
@@ -86,7 +86,7 @@ def structural_classes(joints: np.ndarray, parents: np.ndarray, category: str) -
     tree = Tree(joints, parents)
     humanoid = category == "humanoid"
     lat_axis, fwd_axis, sign = lateral_axes(joints, humanoid)
-    centre = np.median(joints[:, lat_axis])
+    centre = median(joints[:, lat_axis])
     lat = sign * (joints[:, lat_axis] - centre)
     fwd = joints[:, fwd_axis]
     if humanoid:
