@@ -85,19 +85,21 @@ def norms(x: np.ndarray) -> np.ndarray:
 
 
 def median(x: np.ndarray) -> np.floating:
-    """``np.median`` of a 1-D array, bit for bit, at a tenth of its cost on a skeleton's joints.
+    """``np.median`` of a 1-D float64 array, bit for bit, at a fraction of its cost on a skeleton's joints.
 
-    np.median partitions and takes the mean of the middle one or two
-    values, (a + b) / 2, and returns NaN when a NaN is present; a sort
-    (NaN last) gives the same middle values and the same arithmetic.
+    np.median partitions at the middle (and last) positions, returns NaN
+    when the last is NaN, else the mean of the middle one or two values
+    (an add-reduce, which starts from +0.0, divided by the count); the same
+    calls on the same elements, without its axis and dispatch overhead.
     """
     n = len(x)
     if n == 0:
         return np.median(x)  # its NaN and warning
-    s = np.sort(x)
-    if s[-1] != s[-1]:
+    h = n // 2
+    part = np.partition(x, [h - 1, h, -1] if n % 2 == 0 else [h, -1])
+    if np.isnan(part[-1]):
         return np.float64(np.nan)
-    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+    return np.add.reduce(part[h : h + 1]) / 1 if n % 2 else np.add.reduce(part[h - 1 : h + 1]) / 2
 
 
 def _asymmetry(joints: np.ndarray, axis: int) -> float:

@@ -88,3 +88,22 @@ def test_asymmetry_brute_force_equals_the_kd_tree():
             mirrored = joints.copy()
             mirrored[:, axis] = 2 * np.median(joints[:, axis]) - mirrored[:, axis]
             assert _asymmetry(joints, axis) == float(cKDTree(joints).query(mirrored)[0].mean())
+
+
+def test_median_is_numpys_bit_for_bit():
+    # tree.median replaces np.median in the symmetry and lateral-axis rules: every tie those rules
+    # break depends on its floats, so odd and even counts, infinities, NaN and -0.0 must all match.
+    from rigbench.semantics.tree import median
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 80):
+        for _ in range(8):
+            x = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6)
+            if rng.random() < 0.2:
+                x[rng.integers(n)] = rng.choice([np.inf, -np.inf, -0.0])
+            if rng.random() < 0.05:
+                x[rng.integers(n)] = np.nan
+            want, got = np.median(x), median(x)
+            assert (np.isnan(want) and np.isnan(got)) or (want == got and np.signbit(want) == np.signbit(got))
+    assert median(np.array([3.0, 1.0])) == 2.0 and median(np.array([5.0, 1.0, 2.0])) == 2.0
+    assert not np.signbit(median(np.array([-0.0]))) and not np.signbit(median(np.array([-0.0, -0.0])))
