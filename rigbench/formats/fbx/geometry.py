@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import CorruptFileError, NonFiniteError
-from .nodes import FbxNode
+from .nodes import DeferredFbxNode, FbxNode
 from .transform import matrix_from_fbx
 
 __all__ = ["cluster_arrays", "clusters_arrays", "mesh_arrays", "triangulate"]
@@ -47,17 +47,39 @@ def triangulate(pvi: np.ndarray, n_vertices: int, what: str = "mesh") -> np.ndar
     return tris.astype(np.int32)
 
 
+def child_arrays(node: FbxNode, names: frozenset[str]) -> dict[str, np.ndarray]:
+    """``node.child_array(name)`` (float64 or int64 as stored: callers cast) of each of ``names`` it
+    has; a lazily parsed binary object reads just those records."""
+    if isinstance(node, DeferredFbxNode):
+        found = node.arrays(names)
+        if found is not None:
+            return found
+    out = {}
+    for name in names:
+        child = node.find(name)
+        if child is not None:
+            out[name] = child.array(np.float64 if name in _FLOATS else np.int64)
+    return out
+
+
+_MESH = frozenset({"Vertices", "PolygonVertexIndex"})
+_CLUSTER = frozenset({"Indexes", "Weights", "TransformLink", "Transform"})
+_FLOATS = frozenset({"Vertices", "Weights", "TransformLink", "Transform"})
+
+
 def mesh_arrays(node: FbxNode, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
     """(V, 3) float64 control points and (F, 3) int32 triangles of a mesh record."""
-    verts = node.child_array("Vertices")
+    found = child_arrays(node, _MESH)
+    verts = found.get("Vertices")
     if verts is None:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
+    verts = verts.astype(np.float64, copy=False)
     if verts.size % 3:
         raise CorruptFileError(None, f"{what}: {verts.size} vertex coordinates, not a multiple of 3")
     verts = verts.reshape(-1, 3)
     if not np.isfinite(verts).all():
         raise NonFiniteError(None, f"{what}: non-finite vertex coordinates")
-    pvi = node.child_array("PolygonVertexIndex", np.int64)
+    pvi = found.get("PolygonVertexIndex")
     faces = triangulate(pvi if pvi is not None else np.zeros(0, np.int64), len(verts), what)
     return verts, faces
 
@@ -84,17 +106,17 @@ def clusters_arrays(nodes: list[FbxNode], n_vertices: int
     try:
         idxs, weights, mats = [], [], []
         for node in nodes:
-            idx = node.child_array("Indexes", np.int64)
-            w = node.child_array("Weights")
-            idxs.append(np.zeros(0, np.int64) if idx is None else idx)
-            weights.append(np.zeros(0) if w is None else w)
+            found = child_arrays(node, _CLUSTER)
+            idx, w = found.get("Indexes"), found.get("Weights")
+            idxs.append(np.zeros(0, np.int64) if idx is None else idx.astype(np.int64, copy=False))
+            weights.append(np.zeros(0) if w is None else w.astype(np.float64, copy=False))
             if len(idxs[-1]) != len(weights[-1]):
                 return None
             for name in ("TransformLink", "Transform"):
-                values = node.child_array(name)
+                values = found.get(name)
                 if values is not None and values.size != 16:
                     return None
-                mats.append(values)
+                mats.append(None if values is None else values.astype(np.float64, copy=False))
     except (CorruptFileError, NonFiniteError):
         return None
     if not nodes:

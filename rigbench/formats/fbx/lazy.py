@@ -15,6 +15,9 @@ import struct
 from collections.abc import Collection
 from functools import partial
 
+import numpy as np
+
+from ...errors import CorruptFileError
 from .nodes import DeferredFbxNode, FbxNode
 
 __all__ = ["LazyReads", "decode_text", "scalars"]
@@ -66,12 +69,15 @@ class LazyReads:
                 self.strings[raw] = text
         return text
 
-    def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str]) -> list[FbxNode] | None:
+    def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str],
+               arrays: bool = False) -> list[FbxNode] | None:
         """The records in ``[pos, end)`` whose first property is a string in ``names`` (a
         ``Properties70`` block's wanted properties); the others are stepped over, not read.
         None when the block's records do not chain cleanly to its null record: the
         caller then reads every record, which names what is wrong.
         """
+        if arrays:  # a Properties70 block holds no array records
+            return None
         data, head, head_len, strings = self.data, self.head, self.head_len, self.strings
         out: list[FbxNode] = []
         while pos + head_len <= end:
@@ -105,10 +111,13 @@ class LazyReads:
         return None
 
     def object_select(self, pos: int, end: int, depth: int, top_name: str,
-                      names: Collection[str]) -> list[FbxNode] | None:
+                      names: Collection[str], arrays: bool = False) -> list[FbxNode] | dict | None:
         """``select`` over every ``Properties70`` record among the records in ``[pos, end)`` (an
         object's children), the others stepped over; None where a record does not chain
-        cleanly or a ``Properties60`` block needs the plain reader."""
+        cleanly or a ``Properties60`` block needs the plain reader.
+        ``arrays``: ``object_arrays`` instead."""
+        if arrays:
+            return self.object_arrays(pos, end, names)
         data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
         out: list[FbxNode] = []
         while pos + head_len <= end:
@@ -130,6 +139,47 @@ class LazyReads:
                 out.extend(found)
             pos = rec_end
         return None
+
+    def object_arrays(self, pos: int, end: int, names: Collection[str]) -> dict[str, np.ndarray] | None:
+        """The array of the first record called each of ``names`` among the records in ``[pos, end)``
+        (an object's children), as ``find(name).array()`` reads it; the other records stepped over.
+
+        A name with no record is absent. None, for the plain reader, where the records do not
+        chain cleanly or a wanted record is not a leaf holding one well-formed typed array.
+        """
+        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        out: dict[str, np.ndarray] = {}
+        while pos + head_len <= end:
+            rec_end, n_props, props_len, name_len = head(data, pos)
+            if rec_end == 0:
+                if n_props or props_len or name_len or pos + head_len != end:
+                    return None
+                break
+            props_at = pos + head_len + name_len
+            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+                return None
+            raw_name = data[pos + head_len:props_at]
+            name = self.names.get(raw_name)
+            if name is None:
+                name = self.names[raw_name] = raw_name.decode("latin-1")
+            if name in names and name not in out:
+                if (raw_name in skip or n_props != 1 or props_len < 13 or props_at + props_len != rec_end
+                        or data[props_at] not in _ARRAY_CODES):
+                    return None
+                try:
+                    prop, after = self.array(data[props_at], props_at + 1, rec_end, False)
+                except CorruptFileError:
+                    return None  # the plain reader raises it, or an earlier record's error
+                if after != rec_end:
+                    return None
+                out[name] = prop
+            pos = rec_end
+        else:
+            return None
+        return out
+
+
+_ARRAY_CODES = frozenset(b"fdlib")
 
 
 def scalars(data: bytes, pos: int, end: int, n: int, strings: dict[bytes, str]) -> list | None:

@@ -133,6 +133,14 @@ class DeferredFbxNode(FbxNode):
             return None
         return state["_select"](names)
 
+    def arrays(self, names: Collection[str]) -> dict[str, np.ndarray] | None:
+        """An object's ``child_array(name)`` for each of ``names`` that it has, reading only
+        those records; None where that shortcut does not apply (read ``children``)."""
+        state = self.__dict__
+        if "children" in state or state["_select"] is None:
+            return None
+        return state["_select"](names, arrays=True)
+
     @property
     def children(self) -> list[FbxNode]:
         state = self.__dict__
