@@ -112,3 +112,44 @@ def test_a_broken_object_chain_fails_the_parse(corpus):
     data[model:model + 4] = (end + 3).to_bytes(4, "little")  # its endOffset now points inside the next record
     with pytest.raises(CorruptFileError):
         binary.parse_binary(bytes(data), skip=SKIP)
+
+
+def test_array_and_pose_shortcuts_read_what_the_children_hold(corpus):
+    from rigbench.formats.fbx.geometry import child_arrays, pose_nodes
+
+    wanted = frozenset({"Indexes", "Weights", "TransformLink", "Transform", "Vertices", "PolygonVertexIndex"})
+    arrays = poses = 0
+    for path in _binary_files(corpus):
+        doc = binary.parse_binary(path.read_bytes(), skip=SKIP)
+        objects = doc.root.find("Objects")
+        for obj in objects.children if objects is not None else ():
+            if obj.name not in ("Deformer", "Geometry", "Pose") or not isinstance(obj, DeferredFbxNode):
+                continue
+            fast = child_arrays(obj, wanted)
+            pose = pose_nodes(obj) if obj.name == "Pose" else None
+            if doc.version >= 7000:  # 6.x spells arrays as scalar props: the plain read of the children
+                assert "children" not in obj.__dict__, path.name  # read without parsing the object's records
+            plain = {n: obj.find(n).array() for n in wanted if obj.find(n) is not None}
+            assert fast.keys() == plain.keys(), path.name
+            for name, values in plain.items():
+                assert np.array_equal(fast[name].astype(np.float64), values), (path.name, name)
+            arrays += len(plain)
+            if pose is not None:
+                expect = [(pn.find("Node").props[0], pn.child_array("Matrix")) for pn in obj.find_all("PoseNode")]
+                assert [k for k, _ in pose] == [k for k, _ in expect], path.name
+                assert all(np.array_equal(a, b) for (_, a), (_, b) in zip(pose, expect, strict=True)), path.name
+                poses += len(pose)
+    assert arrays > 500 and poses > 100
+
+
+def test_a_corrupt_cluster_array_still_fails_the_load(corpus, tmp_path):
+    src = corpus / "quaternius-fbx" / "Farm_Animals_Animated__-_Jun_2018" / "Cow.fbx"
+    data = bytearray(src.read_bytes())
+    at = data.index(b"\x07Weights", data.index(b"SubDeformer")) + 8  # the Weights record's array property
+    assert data[at] == ord("d")
+    data[at] = ord("Q")
+    bad = tmp_path / "Cow.fbx"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(CorruptFileError) as info:
+        load(bad, asset_id="0" * 64)
+    assert "unknown property type 'Q'" in info.value.reason

@@ -15,7 +15,7 @@ from ...errors import CorruptFileError, NonFiniteError
 from .nodes import DeferredFbxNode, FbxNode
 from .transform import matrix_from_fbx
 
-__all__ = ["cluster_arrays", "clusters_arrays", "mesh_arrays", "triangulate"]
+__all__ = ["child_arrays", "cluster_arrays", "clusters_arrays", "mesh_arrays", "pose_nodes", "triangulate"]
 
 
 def triangulate(pvi: np.ndarray, n_vertices: int, what: str = "mesh") -> np.ndarray:
@@ -158,3 +158,17 @@ def cluster_arrays(node: FbxNode, n_vertices: int, what: str = "cluster"
     if not np.isfinite(w).all():
         raise NonFiniteError(None, f"{what}: non-finite skin weights")
     return idx, w, _matrix(node, "TransformLink", what), _matrix(node, "Transform", what)
+
+
+def pose_nodes(node: FbxNode) -> list[tuple[object, np.ndarray | None]]:
+    """(Node's first prop, Matrix (float64) or None) of each ``PoseNode`` of a Pose record whose
+    ``Node`` has props, in file order; a lazily parsed binary Pose reads just those records."""
+    found = node.pose_nodes() if isinstance(node, DeferredFbxNode) else None
+    if found is not None:
+        return found
+    out = []
+    for pn in node.find_all("PoseNode"):
+        key, matrix = pn.find("Node"), pn.child_array("Matrix")
+        if key is not None and key.props:
+            out.append((key.props[0], matrix))
+    return out

@@ -70,13 +70,13 @@ class LazyReads:
         return text
 
     def select(self, pos: int, end: int, depth: int, top_name: str, names: Collection[str],
-               arrays: bool = False) -> list[FbxNode] | None:
+               read: str = "select") -> list[FbxNode] | None:
         """The records in ``[pos, end)`` whose first property is a string in ``names`` (a
         ``Properties70`` block's wanted properties); the others are stepped over, not read.
         None when the block's records do not chain cleanly to its null record: the
         caller then reads every record, which names what is wrong.
         """
-        if arrays:  # a Properties70 block holds no array records
+        if read != "select":  # a Properties70 block holds no arrays or pose nodes
             return None
         data, head, head_len, strings = self.data, self.head, self.head_len, self.strings
         out: list[FbxNode] = []
@@ -111,13 +111,15 @@ class LazyReads:
         return None
 
     def object_select(self, pos: int, end: int, depth: int, top_name: str,
-                      names: Collection[str], arrays: bool = False) -> list[FbxNode] | dict | None:
+                      names: Collection[str], read: str = "select") -> list | dict | None:
         """``select`` over every ``Properties70`` record among the records in ``[pos, end)`` (an
         object's children), the others stepped over; None where a record does not chain
         cleanly or a ``Properties60`` block needs the plain reader.
-        ``arrays``: ``object_arrays`` instead."""
-        if arrays:
+        ``read``: ``"arrays"`` for ``object_arrays``, ``"pose"`` for ``pose_nodes`` instead."""
+        if read == "arrays":
             return self.object_arrays(pos, end, names)
+        if read == "pose":
+            return self.pose_nodes(pos, end)
         data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
         out: list[FbxNode] = []
         while pos + head_len <= end:
@@ -147,14 +149,60 @@ class LazyReads:
         A name with no record is absent. None, for the plain reader, where the records do not
         chain cleanly or a wanted record is not a leaf holding one well-formed typed array.
         """
+        found = self.leaves(pos, end, names)
+        if found is None:
+            return None
+        out = {}
+        for name, props in found.items():
+            if len(props) != 1 or not isinstance(props[0], np.ndarray):
+                return None
+            out[name] = props[0]
+        return out
+
+    def pose_nodes(self, pos: int, end: int) -> list[tuple[object, np.ndarray | None]] | None:
+        """``(first prop of Node, Matrix array or None)`` of each ``PoseNode`` record among the records
+        in ``[pos, end)`` (a Pose object's children) that has a ``Node`` record with props, in file
+        order; None, for the plain reader, where ``leaves`` gives None for one of them."""
         data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
-        out: dict[str, np.ndarray] = {}
+        out: list[tuple[object, np.ndarray | None]] = []
         while pos + head_len <= end:
             rec_end, n_props, props_len, name_len = head(data, pos)
             if rec_end == 0:
                 if n_props or props_len or name_len or pos + head_len != end:
                     return None
-                break
+                return out
+            props_at = pos + head_len + name_len
+            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+                return None
+            raw_name = data[pos + head_len:props_at]
+            if raw_name == b"PoseNode":
+                if raw_name in skip:
+                    return None
+                if props_at + props_len < rec_end:
+                    found = self.leaves(props_at + props_len, rec_end, _POSE_NODE)
+                    if found is None:
+                        return None
+                    node, matrix = found.get("Node"), found.get("Matrix")
+                    if matrix is not None and any(isinstance(v, str) for v in matrix):
+                        return None  # the plain reader's array() raises for it
+                    if node:  # a 6.x Matrix is 16 scalar props, array() reads both spellings
+                        out.append((node[0], None if matrix is None else FbxNode("Matrix", matrix).array()))
+            pos = rec_end
+        return None
+
+    def leaves(self, pos: int, end: int, names: Collection[str]) -> dict[str, list] | None:
+        """The props of the first record called each of ``names`` among the records in ``[pos, end)``,
+        the others stepped over; absent names are left out. None, for the plain reader, where the
+        records do not chain cleanly or a wanted record is not a leaf holding either one
+        well-formed typed array or scalars and strings only (``scalars``)."""
+        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        out: dict[str, list] = {}
+        while pos + head_len <= end:
+            rec_end, n_props, props_len, name_len = head(data, pos)
+            if rec_end == 0:
+                if n_props or props_len or name_len or pos + head_len != end:
+                    return None
+                return out
             props_at = pos + head_len + name_len
             if not (pos < rec_end <= end and props_at + props_len <= rec_end):
                 return None
@@ -163,22 +211,26 @@ class LazyReads:
             if name is None:
                 name = self.names[raw_name] = raw_name.decode("latin-1")
             if name in names and name not in out:
-                if (raw_name in skip or n_props != 1 or props_len < 13 or props_at + props_len != rec_end
-                        or data[props_at] not in _ARRAY_CODES):
+                if raw_name in skip or props_at + props_len != rec_end or n_props > props_len:
                     return None
-                try:
-                    prop, after = self.array(data[props_at], props_at + 1, rec_end, False)
-                except CorruptFileError:
-                    return None  # the plain reader raises it, or an earlier record's error
-                if after != rec_end:
-                    return None
-                out[name] = prop
+                if n_props == 1 and props_len >= 13 and data[props_at] in _ARRAY_CODES:
+                    try:
+                        prop, after = self.array(data[props_at], props_at + 1, rec_end, False)
+                    except CorruptFileError:
+                        return None  # the plain reader raises it, or an earlier record's error
+                    if after != rec_end:
+                        return None
+                    out[name] = [prop]
+                else:
+                    props = scalars(data, props_at, rec_end, n_props, self.strings)
+                    if props is None:
+                        return None
+                    out[name] = props
             pos = rec_end
-        else:
-            return None
-        return out
+        return None
 
 
+_POSE_NODE = frozenset({"Node", "Matrix"})
 _ARRAY_CODES = frozenset(b"fdlib")
 
 

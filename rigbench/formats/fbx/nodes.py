@@ -139,7 +139,16 @@ class DeferredFbxNode(FbxNode):
         state = self.__dict__
         if "children" in state or state["_select"] is None:
             return None
-        return state["_select"](names, arrays=True)
+        return state["_select"](names, read="arrays")
+
+    def pose_nodes(self) -> list[tuple[object, np.ndarray | None]] | None:
+        """A Pose object's ``(PoseNode/Node first prop, PoseNode/Matrix array or None)`` for each
+        ``PoseNode`` whose ``Node`` has props, reading only those records; None where that
+        shortcut does not apply (read ``children``)."""
+        state = self.__dict__
+        if "children" in state or state["_select"] is None:
+            return None
+        return state["_select"]((), read="pose")
 
     @property
     def children(self) -> list[FbxNode]:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ...errors import CorruptFileError, CyclicHierarchyError, EmptyAssetError
 from ...skeleton import topological_order
-from .geometry import cluster_arrays, clusters_arrays, mesh_arrays
+from .geometry import cluster_arrays, clusters_arrays, mesh_arrays, pose_nodes
 from .scene import FbxObject, FbxScene, node_transform
 from .transform import geometric_matrix, local_matrices, world_matrices
 
@@ -165,12 +165,10 @@ def _pose_binds(scene: FbxScene, link_bind: dict, extent: float) -> dict:
         if pose.cls != "Pose" or pose.subtype != "BindPose":
             continue
         keys, values = [], []
-        for pn in pose.node.find_all("PoseNode"):
-            node, matrix = pn.find("Node"), pn.child_array("Matrix")
-            if node is None or not node.props or matrix is None or matrix.size != 16:
-                continue
-            keys.append(node.props[0])
-            values.append(matrix)
+        for key, matrix in pose_nodes(pose.node):
+            if matrix is not None and matrix.size == 16:
+                keys.append(key)
+                values.append(matrix)
         if not keys:
             continue
         stacked = np.stack(values)  # (P, 16) column-major FBX matrices, checked and turned together
