@@ -14,6 +14,7 @@ from rigbench.formats.fbx.transform import (
     axis_system_matrix,
     euler_matrix,
     geometric_matrix,
+    geometric_matrix_of,
     local_matrices,
     local_matrix,
     local_rotation,
@@ -154,3 +155,33 @@ def test_axis_system():
     assert np.linalg.det(axis_system_matrix(1, 1, 2, -1, 0, 1)) < 0  # left-handed: a mirror
     with pytest.raises(ValueError):
         axis_system_matrix(1, 1, 1, 1, 0, 1)
+
+
+def test_transform_table_is_node_transform_as_arrays(corpus):
+    from rigbench.errors import LoadError
+    from rigbench.formats.fbx.read import parse_document
+    from rigbench.formats.fbx.scene import build_scene, node_transform, transform_table
+    from rigbench.formats.fbx.transform import local_matrices_of
+
+    files = sorted((corpus / "quaternius-fbx").glob("*/*.fbx"))[:8] + sorted((corpus / "ufbx").glob("*.fbx"))[:20]
+    checked = 0
+    for path in files:
+        try:
+            scene = build_scene(parse_document(path.read_bytes()))
+        except LoadError:  # files the reader refuses have nothing to compare
+            continue
+        models = [o for o in scene.objects.values() if o.cls == "Model"]
+        nts = [node_transform(m) for m in models]
+        vecs, orders, inherit = transform_table(models)
+        expect = [(t.translation, t.rotation, t.scaling, t.pre_rotation, t.post_rotation, t.rotation_offset,
+                   t.rotation_pivot, t.scaling_offset, t.scaling_pivot, t.geometric_translation,
+                   t.geometric_rotation, t.geometric_scaling) for t in nts]
+        assert np.array_equal(vecs, np.array(expect, float).reshape(-1, 12, 3)), path.name
+        assert orders.tolist() == [t.rotation_order for t in nts], path.name
+        assert inherit.tolist() == [t.inherit_type for t in nts], path.name
+        for got, want in zip(local_matrices_of(vecs, orders), local_matrices(nts), strict=True):
+            assert np.array_equal(got, want), path.name
+        for k, t in enumerate(nts):
+            assert np.array_equal(geometric_matrix_of(*vecs[k, 9:]), geometric_matrix(t)), path.name
+        checked += len(nts)
+    assert checked > 200

@@ -25,8 +25,8 @@ import numpy as np
 from ...errors import CorruptFileError, CyclicHierarchyError, EmptyAssetError
 from ...skeleton import topological_order
 from .geometry import cluster_arrays, clusters_arrays, mesh_arrays, pose_nodes
-from .scene import FbxObject, FbxScene, node_transform
-from .transform import geometric_matrix, local_matrices, world_matrices
+from .scene import FbxObject, FbxScene, transform_table
+from .transform import geometric_matrix_of, local_matrices_of, world_matrices
 
 __all__ = ["BONE_TYPES", "Rig", "build_rig"]
 
@@ -237,11 +237,9 @@ def build_rig(scene: FbxScene) -> Rig:
     warnings: list[str] = []
     models, mparents = _model_tree(scene)
     index = {m.key: k for k, m in enumerate(models)}
-    nts = [node_transform(m) for m in models]
-    locals_, rotations = local_matrices(nts)
-    world = world_matrices(
-        locals_, mparents, np.array([t.inherit_type for t in nts], np.int64),
-        np.array([t.scaling for t in nts], float).reshape(-1, 3), rotations)
+    vecs, orders, inherit = transform_table(models)  # (N, 12, 3): vecs[:, 2] scaling, 9: geometric
+    locals_, rotations = local_matrices_of(vecs, orders)
+    world = world_matrices(locals_, mparents, inherit, vecs[:, 2], rotations)
     skins = _skins(scene, warnings)
     clusters = [c for skin in skins for c in skin.clusters]
 
@@ -300,7 +298,7 @@ def build_rig(scene: FbxScene) -> Rig:
         warnings.append(f"{n_trees} bone trees joined under {names[-1]!r}")
 
     hang = (mparents, is_joint, bind)
-    vertices, faces, skin = _meshes(scene, skins, models, index, world, nts, jindex, warnings, hang)
+    vertices, faces, skin = _meshes(scene, skins, models, index, world, vecs, jindex, warnings, hang)
     return Rig(names, jbind, jparents, n_trees, vertices, faces, skin, warnings)
 
 
@@ -330,7 +328,7 @@ def _common_ancestor(nodes: list[int], parents: np.ndarray) -> int:
 
 
 def _meshes(scene: FbxScene, skins: list[_Skin], models: list[FbxObject], index: dict, world: np.ndarray,
-            nts: list, jindex: dict[int, int], warnings: list[str], hang: tuple):
+            vecs: np.ndarray, jindex: dict[int, int], warnings: list[str], hang: tuple):
     """Merged bind-pose vertices, faces and sparse weights of the skinned meshes, then of the
     rigid parts: unskinned mesh Models under a joint, weight 1 on their nearest joint ancestor.
 
@@ -353,7 +351,7 @@ def _meshes(scene: FbxScene, skins: list[_Skin], models: list[FbxObject], index:
             warnings.append(f"mesh {label!r}: cluster bind frame differs from its node transform; "
                             "placed by the cluster bind")
         if mk is not None:
-            mesh_bind = mesh_bind @ geometric_matrix(nts[mk])
+            mesh_bind = mesh_bind @ geometric_matrix_of(*vecs[mk, 9:])
         verts.append(v @ mesh_bind[:3, :3].T + mesh_bind[:3, 3])
         faces.append(f + offset)
         for c in clusters:
@@ -380,7 +378,7 @@ def _meshes(scene: FbxScene, skins: list[_Skin], models: list[FbxObject], index:
         if not len(v):
             continue
         # The part moves with joint p: from the scene's pose to p's bind pose.
-        place = bind[p] @ _inverse(world[p][None])[0] @ world[k] @ geometric_matrix(nts[k])
+        place = bind[p] @ _inverse(world[p][None])[0] @ world[k] @ geometric_matrix_of(*vecs[k, 9:])
         verts.append(v @ place[:3, :3].T + place[:3, 3])
         faces.append((f[:, ::-1] if np.linalg.det(place[:3, :3]) < 0 else f) + offset)
         sv.append(np.arange(len(v)) + offset)

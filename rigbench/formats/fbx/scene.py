@@ -13,11 +13,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ...errors import CorruptFileError
 from .nodes import DeferredFbxNode, FbxDocument, FbxNode
 from .transform import NodeTransform
 
-__all__ = ["FbxObject", "FbxScene", "build_scene", "node_transform", "read_properties"]
+__all__ = ["FbxObject", "FbxScene", "build_scene", "node_transform", "read_properties", "transform_table"]
 
 
 @dataclass(eq=False)
@@ -212,3 +214,35 @@ def node_transform(obj: FbxObject) -> NodeTransform:
         geometric_rotation=_vec(p, "GeometricRotation", zero),
         geometric_scaling=_vec(p, "GeometricScaling", one),
     )
+
+
+# node_transform's vectors in NodeTransform field order (geometric ones last), with their defaults.
+_VECS = (
+    ("Lcl Translation", (0.0, 0.0, 0.0)), ("Lcl Rotation", (0.0, 0.0, 0.0)), ("Lcl Scaling", (1.0, 1.0, 1.0)),
+    ("PreRotation", (0.0, 0.0, 0.0)), ("PostRotation", (0.0, 0.0, 0.0)), ("RotationOffset", (0.0, 0.0, 0.0)),
+    ("RotationPivot", (0.0, 0.0, 0.0)), ("ScalingOffset", (0.0, 0.0, 0.0)), ("ScalingPivot", (0.0, 0.0, 0.0)),
+    ("GeometricTranslation", (0.0, 0.0, 0.0)), ("GeometricRotation", (0.0, 0.0, 0.0)),
+    ("GeometricScaling", (1.0, 1.0, 1.0)),
+)
+
+
+def transform_table(objs: list[FbxObject]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``node_transform`` of many Models as arrays, without a ``NodeTransform`` each.
+
+    Returns (N, 12, 3) float64 vectors (translation, rotation, scaling, pre/post rotation,
+    rotation offset/pivot, scaling offset/pivot, geometric translation/rotation/scaling),
+    (N,) int64 rotation orders and (N,) int64 inherit types.
+    """
+    zero = (0.0, 0.0, 0.0)
+    rows, orders, inherit = [], [], []
+    for obj in objs:
+        p = obj.props
+        row = [_vec(p, name, default) for name, default in _VECS]
+        active = bool(_int(p, "RotationActive", 0)) and not _int(p, "RotationSpaceForLimitOnly", 0)
+        if not active:  # as in node_transform
+            row[3] = row[4] = zero
+        rows.append(row)
+        orders.append(min(max(_int(p, "RotationOrder", 0), 0), 6) if active else 0)
+        inherit.append(_int(p, "InheritType", 0))
+    vecs = np.array(rows, np.float64).reshape(-1, len(_VECS), 3)
+    return vecs, np.array(orders, np.int64), np.array(inherit, np.int64)

@@ -33,7 +33,9 @@ __all__ = [
     "axis_system_matrix",
     "euler_matrix",
     "geometric_matrix",
+    "geometric_matrix_of",
     "local_matrices",
+    "local_matrices_of",
     "local_matrix",
     "local_rotation",
     "matrix_from_fbx",
@@ -140,14 +142,22 @@ def local_matrices(nts: list[NodeTransform]) -> tuple[np.ndarray, np.ndarray]:
 
     Returns (N, 4, 4) local matrices and (N, 3, 3) local rotations.
     """
-    n = len(nts)
-    if n == 0:
+    if not nts:
         return np.zeros((0, 4, 4)), np.zeros((0, 3, 3))
     cols = np.array([(t.translation, t.rotation, t.scaling, t.pre_rotation, t.post_rotation,
                       t.rotation_offset, t.rotation_pivot, t.scaling_offset, t.scaling_pivot)
                      for t in nts], dtype=np.float64)  # (N, 9, 3)
+    return local_matrices_of(cols, np.array([t.rotation_order for t in nts]))
+
+
+def local_matrices_of(cols: np.ndarray, orders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``local_matrices`` of nodes given as arrays: cols (N, 9+, 3) float64, the vectors in
+    ``NodeTransform`` field order (translation ... scaling_pivot; later columns ignored), and
+    orders (N,) int rotation orders. Returns (N, 4, 4) local matrices and (N, 3, 3) rotations."""
+    n = len(cols)
+    if n == 0:
+        return np.zeros((0, 4, 4)), np.zeros((0, 3, 3))
     tr, rot, sc, pre, post, roff, rp, soff, sp = (cols[:, i] for i in range(9))
-    orders = np.array([t.rotation_order for t in nts])
     r = np.empty((n, 3, 3))
     for order in sorted(set(orders.tolist())):  # np.unique costs more than the few rotations
         sel = orders == order
@@ -163,9 +173,14 @@ def local_matrices(nts: list[NodeTransform]) -> tuple[np.ndarray, np.ndarray]:
 
 def geometric_matrix(nt: NodeTransform) -> np.ndarray:
     """(4, 4) geometric transform: mesh-only offset, not inherited by children."""
+    return geometric_matrix_of(nt.geometric_translation, nt.geometric_rotation, nt.geometric_scaling)
+
+
+def geometric_matrix_of(translation, rotation, scaling) -> np.ndarray:
+    """``geometric_matrix`` of the three (3,) geometric vectors."""
     m = np.eye(4)
-    m[:3, :3] = euler_matrix(nt.geometric_rotation, 0) * np.asarray(nt.geometric_scaling, float)
-    m[:3, 3] = nt.geometric_translation
+    m[:3, :3] = euler_matrix(rotation, 0) * np.asarray(scaling, float)
+    m[:3, 3] = translation
     return m
 
 
