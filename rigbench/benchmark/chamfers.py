@@ -146,7 +146,7 @@ def _closed_form(a: _Side, b: _Side, rule: str, n: int = 0) -> tuple[np.ndarray,
     out = []
     for (q, *_), d_nodes, (target, d_qt) in zip(sides, (d_all[:split], d_all[split:]), targets):
         if rule == "segment":
-            d_joints = joint_distances(q.joints, d_qt, target, rule)
+            d_joints = joint_distances(q.joints, d_qt, target)
         else:
             d_joints = np.empty(len(q.joints))
             d_joints[q.tail_joint[: q.n_bones]] = d_nodes[: q.n_bones * n : n]  # a bone's child: its first sample

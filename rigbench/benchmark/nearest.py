@@ -360,13 +360,9 @@ def _block(buf, bones, chunks, pairs, coords, target: SegmentSet, rule: str, n: 
         buf[c, k] = np.minimum.reduceat(d2x, run)
 
 
-def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet, rule: str, n: int = 0) -> np.ndarray:
-    """(N,) exact distance of points (N, 3) to the nearest target bone, given ``d`` (N, Bt) their expanded-form
-    distances (``segment_distance_matrix``): the nearest by ``d`` (rule ``segment``) or every bone (``grid``)
-    is measured directly.
+def joint_distances(points: np.ndarray, d: np.ndarray, target: SegmentSet) -> np.ndarray:
+    """(N,) exact distance of points (N, 3) to the nearest target segment (rule ``segment``), given ``d``
+    (N, Bt) their expanded-form distances (``segment_distance_matrix``): the nearest by ``d`` is measured
+    directly. (Rule ``grid`` measures joints as nodes of ``nearest_distances``.)
     """
-    if rule == "segment":
-        return _point_segment(list(points.T), target, np.argmin(d, axis=1))
-    bones = np.tile(np.arange(len(target)), len(points))
-    xs = [np.repeat(c, len(target))[:, None] for c in points.T]
-    return np.sqrt(_squared_distances(xs, target, bones, rule, n).reshape(len(points), -1).min(axis=1))
+    return _point_segment(list(points.T), target, np.argmin(d, axis=1))
