@@ -162,7 +162,6 @@ class _Parser(LazyReads):
         self.lazy = lazy
         self.first_field = _U64 if wide else _U32  # endOffset alone (sections.py)
         self.array_view = np.frombuffer(data, np.uint8)
-        self.text = _text
         # Record names and short strings repeat thousands of times ("P",
         # "Lcl Translation", "OO"); decoding each once is a measurable win.
         self.names: dict[bytes, str] = {}

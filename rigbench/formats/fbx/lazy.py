@@ -12,7 +12,7 @@ through the record loop (``records``), which reads it or raises its
 from __future__ import annotations
 
 import struct
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from functools import partial
 
 import numpy as np
@@ -49,9 +49,7 @@ class LazyReads:
             (length,) = _U32(data, at + 10)
             second = at + 14 + length
             if second + 5 <= props_end and data[second] == 83 and second + 5 + _U32(data, second + 1)[0] == props_end:
-                name = self.names.get(raw_name)
-                if name is None:
-                    name = self.names[raw_name] = raw_name.decode("latin-1")
+                name = self.name(raw_name)
                 props = [_I64(data, at + 1)[0], self.string(data[at + 14:second]),
                          self.string(data[second + 5:props_end])]
                 parse = partial(self.subtree, props_end, rec_end, depth + 1, "Objects")
@@ -59,6 +57,34 @@ class LazyReads:
                                            partial(self.object_select, props_end, rec_end, depth + 1, "Objects")))
                 return
         self.records(pos, rec_end, depth, out, "Objects", single=True)
+
+    def chain(self, pos: int, end: int) -> list[tuple[int, int, int, int, int, bytes]] | None:
+        """The records in ``[pos, end)`` up to their null record, each as ``(start, end, n_props,
+        props_len, props_at, raw name)``, read from the headers alone. None when they do not chain
+        cleanly to that null record: the caller then leaves the block to the record loop, which
+        names what is wrong.
+        """
+        data, head, head_len = self.data, self.head, self.head_len
+        out = []
+        while pos + head_len <= end:
+            rec_end, n_props, props_len, name_len = head(data, pos)
+            if rec_end == 0:
+                if n_props or props_len or name_len or pos + head_len != end:
+                    return None
+                return out
+            props_at = pos + head_len + name_len
+            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+                return None
+            out.append((pos, rec_end, n_props, props_len, props_at, data[pos + head_len:props_at]))
+            pos = rec_end
+        return None
+
+    def name(self, raw: bytes) -> str:
+        """A record name's text, through the parser's cache of names."""
+        name = self.names.get(raw)
+        if name is None:
+            name = self.names[raw] = raw.decode("latin-1")
+        return name
 
     def string(self, raw: bytes) -> str:
         """A string property's text, through the cache of short strings (as the record loop does)."""
@@ -78,6 +104,9 @@ class LazyReads:
         """
         if read != "select":  # a Properties70 block holds no arrays or pose nodes
             return None
+        # Its own walk rather than ``chain``: a Properties70 block is mostly records nobody wants,
+        # and building a tuple for each of them made the whole FBX load measurably slower
+        # (bench/bench_fbx.py, A/B).
         data, head, head_len, strings = self.data, self.head, self.head_len, self.strings
         out: list[FbxNode] = []
         while pos + head_len <= end:
@@ -98,15 +127,12 @@ class LazyReads:
                 if text in names:
                     props = None
                     if props_at + props_len == rec_end and n_props <= props_len:  # a leaf: read here
-                        props = scalars(data, props_at, rec_end, n_props, strings)
+                        props = scalars(data, props_at, rec_end, n_props, self.string)
                     raw_name = data[pos + head_len:props_at]
                     if props is None or raw_name in self.skip_raw or raw_name in (b"C", b"Connect"):
                         self.records(pos, rec_end, depth, out, top_name, single=True)
                     else:
-                        name = self.names.get(raw_name)
-                        if name is None:
-                            name = self.names[raw_name] = raw_name.decode("latin-1")
-                        out.append(FbxNode(name, props, []))
+                        out.append(FbxNode(self.name(raw_name), props, []))
             pos = rec_end
         return None
 
@@ -120,27 +146,19 @@ class LazyReads:
             return self.object_arrays(pos, end, names)
         if read == "pose":
             return self.pose_nodes(pos, end)
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        chain = self.chain(pos, end)
+        if chain is None:
+            return None
         out: list[FbxNode] = []
-        while pos + head_len <= end:
-            rec_end, n_props, props_len, name_len = head(data, pos)
-            if rec_end == 0:
-                if n_props or props_len or name_len or pos + head_len != end:
-                    return None
-                return out
-            props_at = pos + head_len + name_len
-            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
-                return None
-            raw_name = data[pos + head_len:props_at]
+        for _, rec_end, _, props_len, props_at, raw_name in chain:
             if raw_name == b"Properties60":
                 return None
-            if raw_name == b"Properties70" and raw_name not in skip and props_at + props_len < rec_end:
+            if raw_name == b"Properties70" and raw_name not in self.skip_raw and props_at + props_len < rec_end:
                 found = self.select(props_at + props_len, rec_end, depth + 1, top_name, names)
                 if found is None:
                     return None
                 out.extend(found)
-            pos = rec_end
-        return None
+        return out
 
     def object_arrays(self, pos: int, end: int, names: Collection[str]) -> dict[str, np.ndarray] | None:
         """The array of the first record called each of ``names`` among the records in ``[pos, end)``
@@ -163,80 +181,65 @@ class LazyReads:
         """``(first prop of Node, Matrix array or None)`` of each ``PoseNode`` record among the records
         in ``[pos, end)`` (a Pose object's children) that has a ``Node`` record with props, in file
         order; None, for the plain reader, where ``leaves`` gives None for one of them."""
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        chain = self.chain(pos, end)
+        if chain is None:
+            return None
         out: list[tuple[object, np.ndarray | None]] = []
-        while pos + head_len <= end:
-            rec_end, n_props, props_len, name_len = head(data, pos)
-            if rec_end == 0:
-                if n_props or props_len or name_len or pos + head_len != end:
-                    return None
-                return out
-            props_at = pos + head_len + name_len
-            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+        for _, rec_end, _, props_len, props_at, raw_name in chain:
+            if raw_name != b"PoseNode":
+                continue
+            if raw_name in self.skip_raw:
                 return None
-            raw_name = data[pos + head_len:props_at]
-            if raw_name == b"PoseNode":
-                if raw_name in skip:
+            if props_at + props_len < rec_end:
+                found = self.leaves(props_at + props_len, rec_end, _POSE_NODE)
+                if found is None:
                     return None
-                if props_at + props_len < rec_end:
-                    found = self.leaves(props_at + props_len, rec_end, _POSE_NODE)
-                    if found is None:
-                        return None
-                    node, matrix = found.get("Node"), found.get("Matrix")
-                    if matrix is not None and any(isinstance(v, str) for v in matrix):
-                        return None  # the plain reader's array() raises for it
-                    if node:  # a 6.x Matrix is 16 scalar props, array() reads both spellings
-                        out.append((node[0], None if matrix is None else FbxNode("Matrix", matrix).array()))
-            pos = rec_end
-        return None
+                node, matrix = found.get("Node"), found.get("Matrix")
+                if matrix is not None and any(isinstance(v, str) for v in matrix):
+                    return None  # the plain reader's array() raises for it
+                if node:  # a 6.x Matrix is 16 scalar props, array() reads both spellings
+                    out.append((node[0], None if matrix is None else FbxNode("Matrix", matrix).array()))
+        return out
 
     def leaves(self, pos: int, end: int, names: Collection[str]) -> dict[str, list] | None:
         """The props of the first record called each of ``names`` among the records in ``[pos, end)``,
         the others stepped over; absent names are left out. None, for the plain reader, where the
         records do not chain cleanly or a wanted record is not a leaf holding either one
         well-formed typed array or scalars and strings only (``scalars``)."""
-        data, head, head_len, skip = self.data, self.head, self.head_len, self.skip_raw
+        chain = self.chain(pos, end)
+        if chain is None:
+            return None
+        data = self.data
         out: dict[str, list] = {}
-        while pos + head_len <= end:
-            rec_end, n_props, props_len, name_len = head(data, pos)
-            if rec_end == 0:
-                if n_props or props_len or name_len or pos + head_len != end:
-                    return None
-                return out
-            props_at = pos + head_len + name_len
-            if not (pos < rec_end <= end and props_at + props_len <= rec_end):
+        for _, rec_end, n_props, props_len, props_at, raw_name in chain:
+            name = self.name(raw_name)
+            if name not in names or name in out:
+                continue
+            if raw_name in self.skip_raw or props_at + props_len != rec_end or n_props > props_len:
                 return None
-            raw_name = data[pos + head_len:props_at]
-            name = self.names.get(raw_name)
-            if name is None:
-                name = self.names[raw_name] = raw_name.decode("latin-1")
-            if name in names and name not in out:
-                if raw_name in skip or props_at + props_len != rec_end or n_props > props_len:
+            if n_props == 1 and props_len >= 13 and data[props_at] in _ARRAY_CODES:
+                try:
+                    prop, after = self.array(data[props_at], props_at + 1, rec_end, False)
+                except CorruptFileError:
+                    return None  # the plain reader raises it, or an earlier record's error
+                if after != rec_end:
                     return None
-                if n_props == 1 and props_len >= 13 and data[props_at] in _ARRAY_CODES:
-                    try:
-                        prop, after = self.array(data[props_at], props_at + 1, rec_end, False)
-                    except CorruptFileError:
-                        return None  # the plain reader raises it, or an earlier record's error
-                    if after != rec_end:
-                        return None
-                    out[name] = [prop]
-                else:
-                    props = scalars(data, props_at, rec_end, n_props, self.strings)
-                    if props is None:
-                        return None
-                    out[name] = props
-            pos = rec_end
-        return None
-
+                out[name] = [prop]
+            else:
+                props = scalars(data, props_at, rec_end, n_props, self.string)
+                if props is None:
+                    return None
+                out[name] = props
+        return out
 
 _POSE_NODE = frozenset({"Node", "Matrix"})
 _ARRAY_CODES = frozenset(b"fdlib")
 
 
-def scalars(data: bytes, pos: int, end: int, n: int, strings: dict[bytes, str]) -> list | None:
+def scalars(data: bytes, pos: int, end: int, n: int, string: Callable[[bytes], str]) -> list | None:
     """The ``n`` properties in ``[pos, end)`` when all are scalars or strings and fill it exactly
-    (the record loop's decoding, for ``select``); None for anything else (arrays, raw bytes, a bad length)."""
+    (the record loop's decoding, for ``select``; ``string``: the parser's cached string decoder);
+    None for anything else (arrays, raw bytes, a bad length)."""
     out: list = []
     push = out.append
     for _ in range(n):
@@ -249,14 +252,8 @@ def scalars(data: bytes, pos: int, end: int, n: int, strings: dict[bytes, str]) 
                 return None
             (length,) = _U32(data, pos)
             pos += 4
-            raw = data[pos:pos + length]
+            push(string(data[pos:pos + length]))
             pos += length
-            text = strings.get(raw)
-            if text is None:
-                text = decode_text(raw)
-                if length < 64:
-                    strings[raw] = text
-            push(text)
         elif code == 68:  # D
             if pos + 8 > end:
                 return None

@@ -200,16 +200,12 @@ def read_connections(p: _Parser, pos: int, end: int, depth: int, out: list) -> b
         keep = ~(is_c & (ends[:len(at)] | ends[len(at):]))
     kept = np.flatnonzero(keep)
     simple = (is_c & (n_props == 3) & (props_len == _C_PROPS_LEN) & (props_at + _C_PROPS_LEN == rec_end))[kept]
-    strings, text, append = p.strings, p.text, out.append
+    string, append = p.string, out.append
     for k, plain, c_shape, kind_code, child, parent, rec in zip(
             kept.tolist(), simple.tolist(), is_c[kept].tolist(), rows["kind"][kept].tolist(), src[kept].tolist(),
             dst[kept].tolist(), rec_end[kept].tolist(), strict=True):
         if plain:
-            raw = kind_code.to_bytes(2, "little")
-            kind = strings.get(raw)
-            if kind is None:
-                kind = strings[raw] = text(raw)
-            append(FbxNode("C", [kind, child, parent], []))
+            append(FbxNode("C", [string(kind_code.to_bytes(2, "little")), child, parent], []))
         else:
             if not c_shape:  # ids of another type: the generic parser tests them against the set
                 p.merge_skipped()
