@@ -25,7 +25,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
-__all__ = ["Interrupted", "deferred", "exit_code", "install", "message"]
+__all__ = ["Interrupted", "deferred", "exit_code", "install", "message", "process_alive"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _state = {"depth": 0, "pending": None, "raised": False}
@@ -37,6 +37,17 @@ class Interrupted(BaseException):
     def __init__(self, signum: int) -> None:
         self.signum = int(signum)
         super().__init__(signal.Signals(self.signum).name)
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs: tells a killed run's leftovers (named by its pid) from a live run's."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # someone else's process: alive
+    return True
 
 
 def exit_code(signum: int) -> int:

@@ -60,6 +60,7 @@ from ..dataset.shards import (
     swap_in,
 )
 from ..errors import SplitError
+from ..interrupts import process_alive
 from ..schema import ASSIGNMENT_SCHEMA, SCHEMA_VERSION, SHARD_SCHEMA, SPLIT_SCHEMA
 from .assign import SPLITS, SplitConfig, SplitResult, assign_splits
 
@@ -303,11 +304,13 @@ def run_split(
     that fit) happens before anything is written; on any error nothing is.
     """
     root = Path(out)
-    restored = _restore_interrupted_swap(root)
-    ds = open_dataset(root)  # first: a folder that is no dataset gets no lock file
+    if not (root / "index.json").is_file():
+        open_dataset(root)  # no dataset here: its one-line error, and no lock file left behind
     # Held from the first read: a curate or label run writing the folder meanwhile would
     # change the rows under the assignment.
     with dataset_lock(root, "rigbench split"):
+        restored = _restore_interrupted_swap(root)
+        ds = open_dataset(root)
         summary = _split_locked(root, ds, config, reference, fresh, target_bytes, on_rows, on_total)
     return dataclasses.replace(summary, restored=restored.name if restored else None)
 
@@ -330,23 +333,15 @@ def _restore_interrupted_swap(root: Path) -> Path | None:
         return None
     for old in sorted(root.glob(f".{ROWS_IN_SPLITS}.old-*")):
         pid = old.name.rsplit("-", 1)[-1]
-        if not pid.isdigit() or _running(int(pid)) or not (old / "index.json").is_file():
+        # (this process holds the lock, so a folder named by its own pid is no swap in progress)
+        if (not pid.isdigit() or (int(pid) != os.getpid() and process_alive(int(pid)))
+                or not (old / "index.json").is_file()):
             continue
         if (root / ROWS_IN_SPLITS).exists():
             shutil.rmtree(root / ROWS_IN_SPLITS)  # a half-moved new folder with no index: not a split
         os.replace(old, root / ROWS_IN_SPLITS)
         return old
     return None
-
-
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return pid != os.getpid()
 
 
 def _split_locked(root: Path, ds: Dataset, config: SplitConfig, reference: str | Path | None, fresh: bool,

@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ...errors import CorruptFileError
+from ...interrupts import process_alive
 from ..archive import split_member
 
 __all__ = ["PREFIX", "open_stage", "sweep_stale"]
@@ -61,16 +62,6 @@ def open_stage(path: Path, data: bytes) -> Iterator[object]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        return True  # someone else's process: alive
-    return True
-
-
 def sweep_stale(root: str | Path | None = None) -> int:
     """Remove the temporary USD folders of processes that no longer run; the number removed."""
     root = Path(root or tempfile.gettempdir())
@@ -87,7 +78,7 @@ def sweep_stale(root: str | Path | None = None) -> int:
             mine = entry.is_dir(follow_symlinks=False) and entry.stat(follow_symlinks=False).st_uid == os.getuid()
         except OSError:
             continue
-        if mine and pid.isdigit() and not _alive(int(pid)):
+        if mine and pid.isdigit() and not process_alive(int(pid)):
             shutil.rmtree(entry.path, ignore_errors=True)
             removed += 1
     return removed
