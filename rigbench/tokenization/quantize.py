@@ -38,12 +38,17 @@ def check_range(recorded: object, what: str, refresh: str) -> None:
     """Refuse tokens (or a model) made under another quantization range: bins would decode to other places.
 
     ``recorded``: the ``range`` an artifact saved (None: saved before ranges
-    were recorded, taken as made by this rigbench); ``what``: the artifact in
-    words, ending in a verb ("OUT: token shards tokens/semantic-128 were"); ``refresh``: what rebuilds it.
+    were recorded, taken as made by this rigbench; anything but two numbers
+    counts as another range); ``what``: the artifact in words, ending in a
+    verb ("OUT: token shards tokens/semantic-128 were"); ``refresh``: what
+    rebuilds it.
     """
-    if recorded is not None and [float(x) for x in recorded] != quant_range():  # type: ignore[union-attr]
-        raise RigbenchError(f"{what} quantized over {list(recorded)}, "  # type: ignore[call-overload]
-                            f"this rigbench quantizes over {quant_range()}: {refresh}")
+    if recorded is None:
+        return
+    ok = isinstance(recorded, list) and all(isinstance(x, (int, float)) for x in recorded)
+    if not ok or [float(x) for x in recorded] != quant_range():
+        raise RigbenchError(f"{what} quantized over {recorded!r}, this rigbench quantizes over {quant_range()}: "
+                            f"{refresh}")
 
 
 def quantize(points: np.ndarray, bins: int, clip: bool = True, *, half: float = HALF) -> np.ndarray:

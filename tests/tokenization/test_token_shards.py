@@ -129,6 +129,10 @@ def test_write_token_shards(labelled):
     path.write_text(json.dumps(index))
     with pytest.raises(RigbenchError, match=r"were quantized over \[-0.5, 0.5\].*run `rigbench tokenize"):
         token_set(labelled, "semantic", 128)
+    index["tokenizer"]["range"] = "wide"  # a hand-edited index: refused the same way, no traceback
+    path.write_text(json.dumps(index))
+    with pytest.raises(RigbenchError, match=r"were quantized over 'wide'"):
+        token_set(labelled, "semantic", 128)
 
 
 def test_bad_input_is_one_line(labelled, tmp_path, capsys):
